@@ -1,0 +1,66 @@
+"""The ``axiscal`` command line. Subcommands load lazily so ``axiscal analyze`` starts fast.
+
+Each subcommand lives in its own module of this package; register it in ``COMMANDS``
+as ``name: "module:attribute"`` (a click command).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import click
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    # name: (module, short help shown by `axiscal --help` without importing the module)
+    "analyze": ("axiscal.clients.cli.analyze:analyze", "Evaluate a points table or legacy export to ISO 230-2 / VDI 3441."),
+    "schema": ("axiscal.clients.cli.schema:schema", "Write the JSON Schema files of the bus contract."),
+    "sim": ("axiscal.clients.cli.sim:sim", "Run a loopback emulator of an instrument (ACS, attocube IDS)."),
+    "daemon": ("axiscal.clients.cli.daemon:daemon", "Run the acquisition daemon (built-in simulated cell by default)."),
+    "worker": ("axiscal.clients.cli.worker:worker", "Run the analysis worker (Parquet, results, plots, PDF)."),
+    "report": ("axiscal.clients.cli.report:report", "Regenerate a run's results and certificate from its stored data."),
+    "demo": ("axiscal.clients.cli.demo:demo", "Start a simulated cell, run the seed's test program, print the figures."),
+}
+
+
+class LazyGroup(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(COMMANDS) | set(super().list_commands(ctx)))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name in COMMANDS:
+            target = COMMANDS[name][0]
+            module, _, attr = target.partition(":")
+            try:
+                mod = importlib.import_module(module)
+            except ModuleNotFoundError as exc:
+                if exc.name == module:
+                    return None  # registered but not built yet
+                raise
+            return getattr(mod, attr)
+        return super().get_command(ctx, name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [(name, COMMANDS[name][1]) for name in sorted(COMMANDS) if self._exists(name)]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+    @staticmethod
+    def _exists(name: str) -> bool:
+        import importlib.util
+
+        module = COMMANDS[name][0].partition(":")[0]
+        try:
+            return importlib.util.find_spec(module) is not None
+        except ModuleNotFoundError:
+            return False
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="axiscal")
+def cli() -> None:
+    """axiscal: an ISO 230-2 calibration cell for linear axes."""
+
+
+def main() -> None:
+    cli()

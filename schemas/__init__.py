@@ -1,0 +1,57 @@
+"""The bus contract: every message of axiscal as a versioned msgspec Struct, and the keys.
+
+Pure data: nothing here talks to Zenoh or to hardware, so any client can import it.
+"""
+
+from .codec import DecodeError, convert, decode, encode, encode_json, to_builtins
+from .common import SCHEMA_VERSION, DeviceIdentity, Direction, ErrorReply, FieldError
+from .jobs import (
+    Accepted,
+    ApplyCompensationJob,
+    CompensationTable,
+    ControlReply,
+    HomeJob,
+    IsoTestJob,
+    Job,
+    JobInfo,
+    JobList,
+    JobRequest,
+    JobState,
+    MoveJob,
+    Rejected,
+    SubmitReply,
+    ZeroJob,
+)
+from .keys import Keys
+from .program import (
+    Capture,
+    DwellCapture,
+    InterferometerSetup,
+    MaterialCompensation,
+    Motion,
+    ReportMeta,
+    StabilityCapture,
+    TargetList,
+    TargetRange,
+    Targets,
+    TestProgram,
+)
+from .results import METRIC_KEYS, Artefact, ResultSummary
+from .runs import (
+    CapturedPoint,
+    ChannelStats,
+    Paused,
+    PlannedMove,
+    PointCaptured,
+    PointReplay,
+    Progress,
+    Resumed,
+    RunEvent,
+    RunStart,
+    RunStatus,
+    RunStop,
+)
+from .telemetry import AxisState, EnvReading, LogRecord, SampleBatch
+from .validation import validate_job, validate_program, validate_request
+
+__all__ = [name for name in dir() if not name.startswith("_")]

@@ -1,0 +1,89 @@
+"""Zenoh key expressions of the bus contract (design §2), built in one place.
+
+Every key is ``<prefix>/<cell>/…``; ``cell="*"`` gives the wildcard a fleet-wide
+worker or viewer subscribes to.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def _chunk(value: str, what: str) -> str:
+    if value != "*" and not _CHUNK.match(value):
+        raise ValueError(f"{what} {value!r} may only contain letters, digits, '_', '-' and '.'")
+    return value
+
+
+@dataclass(frozen=True, slots=True)
+class Keys:
+    cell: str = "cell1"
+    prefix: str = "axiscal"
+
+    def __post_init__(self) -> None:
+        _chunk(self.cell, "cell name")
+        for part in self.prefix.split("/"):
+            _chunk(part, "key prefix")
+
+    @property
+    def base(self) -> str:
+        return f"{self.prefix}/{self.cell}"
+
+    # presence
+    def daemon_alive(self) -> str:
+        return f"{self.base}/daemon/alive"
+
+    def worker_alive(self, worker: str = "*") -> str:
+        return f"{self.base}/worker/{_chunk(worker, 'worker id')}/alive"
+
+    # telemetry
+    def axis_state(self, axis: str = "*") -> str:
+        return f"{self.base}/axis/{_chunk(axis, 'axis name')}/state"
+
+    def ifm_samples(self) -> str:
+        return f"{self.base}/ifm/samples"
+
+    def ifm_env(self) -> str:
+        return f"{self.base}/ifm/env"
+
+    def log(self) -> str:
+        return f"{self.base}/log"
+
+    # runs
+    def run_events(self, run: str = "*") -> str:
+        return f"{self.base}/runs/{_chunk(run, 'run id')}/events"
+
+    def run_result(self, run: str = "*") -> str:
+        return f"{self.base}/runs/{_chunk(run, 'run id')}/result"
+
+    def run_points(self, run: str = "*") -> str:
+        return f"{self.base}/runs/{_chunk(run, 'run id')}/points"
+
+    def run_artefact(self, run: str = "*", name: str = "*") -> str:
+        return f"{self.base}/runs/{_chunk(run, 'run id')}/artefacts/{_chunk(name, 'artefact name')}"
+
+    def runs(self) -> str:
+        """Queryable listing of the runs the daemon has journalled."""
+        return f"{self.base}/runs"
+
+    # jobs
+    def jobs_submit(self) -> str:
+        return f"{self.base}/jobs/submit"
+
+    def jobs(self) -> str:
+        return f"{self.base}/jobs"
+
+    def job(self, job: str = "*") -> str:
+        return f"{self.base}/jobs/{_chunk(job, 'job id')}"
+
+    def job_control(self, job: str, action: str) -> str:
+        if action not in ("cancel", "pause", "resume"):
+            raise ValueError(f"unknown job action {action!r} (cancel, pause or resume)")
+        return f"{self.job(job)}/{action}"
+
+    @staticmethod
+    def split(key: str) -> list[str]:
+        return str(key).split("/")

@@ -1,0 +1,37 @@
+"""What the analysis worker publishes on ``runs/<run>/result``."""
+
+from __future__ import annotations
+
+import msgspec
+
+from .common import SCHEMA_VERSION, Base
+
+#: Keys of the ISO 230-2 metrics object, in µm (a unidirectional test has only one direction's).
+METRIC_KEYS = ("A", "A_up", "A_down", "E", "E_up", "E_down", "M", "R", "R_up", "R_down", "B", "B_mean")
+
+
+class ResultSummary(Base, kw_only=True, tag="result", tag_field="kind"):
+    run_id: str
+    job_id: str
+    cell: str
+    axis: str
+    status: str
+    metrics: dict[str, float]
+    vdi3441: dict[str, float] = msgspec.field(default_factory=dict)
+    environment: dict[str, float] = msgspec.field(default_factory=dict)
+    artefacts: list[str] = msgspec.field(default_factory=list)
+    input_sha256: str = ""
+    software_version: str = ""
+    version: int = SCHEMA_VERSION
+
+
+class Artefact(Base, kw_only=True, tag="artefact", tag_field="kind"):
+    """Reply of ``runs/<run>/artefacts/<name>`` (bytes travel as the raw payload when small enough)."""
+
+    run_id: str
+    name: str
+    media_type: str
+    size: int
+    sha256: str
+    data: bytes
+    version: int = SCHEMA_VERSION

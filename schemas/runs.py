@@ -1,0 +1,135 @@
+"""Run documents, after Bluesky's start / event / stop: the reliable record of one test.
+
+A run is told on ``runs/<run>/events`` as: :class:`RunStart` (the full job, the resolved
+plan and device identities — enough to evaluate the run with nothing else), one
+:class:`PointCaptured` per capture (journalled before it is published), :class:`Progress`,
+:class:`Paused` / :class:`Resumed`, and one :class:`RunStop`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import msgspec
+
+from .common import SCHEMA_VERSION, Base, DeviceIdentity, Direction
+from .program import TestProgram
+from .telemetry import EnvReading
+
+
+class PlannedMove(Base, kw_only=True):
+    """One step of the resolved plan. ``capture`` is None for overrun / approach moves."""
+
+    position_mm: float
+    direction: Direction
+    capture: bool
+    target_index: int | None = None
+    run: int | None = None
+
+
+class ChannelStats(Base, kw_only=True):
+    """Statistics of one interferometer channel over a capture (mm; std in µm)."""
+
+    mean_mm: float
+    std_um: float
+    min_mm: float
+    max_mm: float
+    n: int
+
+
+class CapturedPoint(Base, kw_only=True):
+    """One captured approach: what the evaluation needs, and what an audit asks for.
+
+    ``actual_mm`` is the axis position measured on the observable channel
+    (datum + beam_sign × reading, material-corrected when configured); the ISO
+    deviation is ``actual_mm − target_mm``.
+    """
+
+    seq: int
+    target_index: int
+    target_mm: float
+    run: int
+    direction: Direction
+    actual_mm: float
+    deviation_um: float
+    channels: list[ChannelStats]
+    feedback_mm: float
+    env: EnvReading
+    t_move_start: float
+    t_in_position: float
+    t_capture: float
+    stable: bool = True
+    pitch_urad: float | None = None
+    yaw_urad: float | None = None
+
+
+class RunStart(Base, kw_only=True, tag="start", tag_field="kind"):
+    run_id: str
+    job_id: str
+    cell: str
+    time: float
+    program: TestProgram
+    targets_mm: list[float]
+    plan: list[PlannedMove]
+    soft_limits_mm: tuple[float, float]
+    datum_mm: float
+    devices: list[DeviceIdentity]
+    software_version: str
+    time_scale: float = 1.0
+    resumed: bool = False
+    version: int = SCHEMA_VERSION
+
+
+class PointCaptured(Base, kw_only=True, tag="point", tag_field="kind"):
+    run_id: str
+    point: CapturedPoint
+    version: int = SCHEMA_VERSION
+
+
+class Progress(Base, kw_only=True, tag="progress", tag_field="kind"):
+    run_id: str
+    time: float
+    points_done: int
+    points_total: int
+    elapsed_s: float
+    eta_s: float | None
+    version: int = SCHEMA_VERSION
+
+
+class Paused(Base, kw_only=True, tag="paused", tag_field="kind"):
+    run_id: str
+    time: float
+    reason: str
+    version: int = SCHEMA_VERSION
+
+
+class Resumed(Base, kw_only=True, tag="resumed", tag_field="kind"):
+    run_id: str
+    time: float
+    reason: str = ""
+    version: int = SCHEMA_VERSION
+
+
+RunStatus = Literal["ok", "aborted", "failed", "interrupted"]
+
+
+class RunStop(Base, kw_only=True, tag="stop", tag_field="kind"):
+    run_id: str
+    time: float
+    status: RunStatus
+    reason: str = ""
+    points: int = 0
+    version: int = SCHEMA_VERSION
+
+
+RunEvent = RunStart | PointCaptured | Progress | Paused | Resumed | RunStop
+
+
+class PointReplay(Base, kw_only=True, tag="replay", tag_field="kind"):
+    """Reply of ``runs/<run>/points``: the journal's run-start document and every point."""
+
+    run_id: str
+    start: RunStart | None
+    points: list[CapturedPoint]
+    stop: RunStop | None = None
+    version: int = SCHEMA_VERSION
