@@ -19,7 +19,7 @@ setup(
     packages=packages,
     package_dir=package_dir,
     package_data={
-        "": ["*.json", "*.html", "*.css", "*.js", "*.j2", "*.toml", "*.csv", "*.txt"],
+        "": [f"**/*.{ext}" for ext in ("json", "html", "css", "js", "j2", "toml", "csv", "txt", "vbs")],
     },
     include_package_data=True,
 )
