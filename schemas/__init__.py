@@ -39,6 +39,7 @@ from .program import (
 from .results import METRIC_KEYS, Artefact, ResultSummary
 from .runs import (
     CapturedPoint,
+    CaptureSamples,
     ChannelStats,
     Paused,
     PlannedMove,
@@ -47,9 +48,13 @@ from .runs import (
     Progress,
     Resumed,
     RunEvent,
+    RunInfo,
+    RunList,
     RunStart,
+    RunState,
     RunStatus,
     RunStop,
+    SampleReplay,
 )
 from .telemetry import AxisState, EnvReading, LogRecord, SampleBatch
 from .validation import validate_job, validate_program, validate_request

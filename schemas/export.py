@@ -10,7 +10,7 @@ import msgspec
 from .common import ErrorReply
 from .jobs import ControlReply, JobInfo, JobList, JobRequest, SubmitReply
 from .results import Artefact, ResultSummary
-from .runs import PointReplay, RunEvent
+from .runs import PointReplay, RunEvent, RunList, SampleReplay
 from .telemetry import AxisState, EnvReading, LogRecord, SampleBatch
 
 #: file stem -> message type; one file per key of the bus contract.
@@ -22,6 +22,8 @@ MESSAGES: dict[str, object] = {
     "control-reply": ControlReply,
     "run-event": RunEvent,
     "point-replay": PointReplay,
+    "sample-replay": SampleReplay,
+    "run-list": RunList,
     "axis-state": AxisState,
     "sample-batch": SampleBatch,
     "env-reading": EnvReading,

@@ -62,6 +62,10 @@ class Keys:
     def run_points(self, run: str = "*") -> str:
         return f"{self.base}/runs/{_chunk(run, 'run id')}/points"
 
+    def run_samples(self, run: str = "*") -> str:
+        """Queryable: the raw samples of every capture window and the env readings of a run."""
+        return f"{self.base}/runs/{_chunk(run, 'run id')}/samples"
+
     def run_artefact(self, run: str = "*", name: str = "*") -> str:
         return f"{self.base}/runs/{_chunk(run, 'run id')}/artefacts/{_chunk(name, 'artefact name')}"
 

@@ -133,3 +133,51 @@ class PointReplay(Base, kw_only=True, tag="replay", tag_field="kind"):
     points: list[CapturedPoint]
     stop: RunStop | None = None
     version: int = SCHEMA_VERSION
+
+
+class CaptureSamples(Base, kw_only=True):
+    """The raw interferometer samples of one capture window (``seq`` = the point's seq).
+
+    ``attempt`` counts retries of the same capture after a beam interruption (0 = first).
+    """
+
+    seq: int
+    attempt: int = 0
+    t: list[float]
+    ch1_mm: list[float]
+    ch2_mm: list[float]
+    ch3_mm: list[float]
+    status: list[int]
+
+
+class SampleReplay(Base, kw_only=True, tag="sample-replay", tag_field="kind"):
+    """Reply of ``runs/<run>/samples``: every journalled capture window and env reading."""
+
+    run_id: str
+    windows: list[CaptureSamples]
+    env: list[EnvReading]
+    version: int = SCHEMA_VERSION
+
+
+RunState = Literal["running", "paused", "ok", "aborted", "failed", "interrupted"]
+
+
+class RunInfo(Base, kw_only=True):
+    """One journalled run as ``runs`` lists it."""
+
+    run_id: str
+    job_id: str
+    axis: str
+    state: RunState
+    started_at: float
+    finished_at: float | None = None
+    points: int = 0
+    points_total: int = 0
+    reason: str = ""
+
+
+class RunList(Base, kw_only=True, tag="runs", tag_field="kind"):
+    """Reply of ``runs``: every run in the daemon's journal, oldest first."""
+
+    runs: list[RunInfo]
+    version: int = SCHEMA_VERSION

@@ -1,0 +1,363 @@
+"""The run journal: every captured point on disk, flushed and fsynced, before it is published.
+
+Parquet has no footer until closed, so a run is journalled as Arrow IPC *streams*, which
+a reader can read batch by batch up to the last complete one — a SIGKILL mid-run loses
+nothing that was captured. Layout of one run (directory from :func:`run_dir` only)::
+
+    <data-dir>/runs/<run_id>/
+        start.json            RunStart document (JSON, written atomically at run start)
+        points-<k>.arrows     one record batch per CapturedPoint (flat columns + ``doc``)
+        samples-<k>.arrows    raw interferometer samples of every capture window
+        env-<k>.arrows        environment readings (one per capture + periodic ones)
+        stop.json             RunStop document (absent while running or after a crash)
+
+``<k>`` is the segment number: a run resumed after a crash appends new segments
+(an IPC stream cannot be continued after a torn tail), and readers chain them in order.
+Every segment's schema metadata holds ``axiscal.run_id`` and ``axiscal.run_start``.
+The ``doc`` column of the points is the MessagePack CapturedPoint, the replay's source
+of truth; the flat columns are there so polars/pyarrow can read the journal directly.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import msgspec
+import pyarrow as pa
+
+from axiscal.schemas import CapturedPoint, EnvReading, RunStart, RunStop, decode, encode, encode_json
+
+START = "start.json"
+STOP = "stop.json"
+_SEGMENT = re.compile(r"^(points|samples|env)-(\d+)\.arrows$")
+
+
+def run_dir(data_dir: str | os.PathLike, run_id: str) -> Path:
+    """The one place a run's directory is computed (a later layout may partition it)."""
+    return Path(data_dir) / "runs" / run_id
+
+
+def runs_root(data_dir: str | os.PathLike) -> Path:
+    return Path(data_dir) / "runs"
+
+
+# ---- Arrow schemas ------------------------------------------------------------------
+
+_F = pa.float64()
+_LIST = pa.list_(pa.float64())
+
+
+def _channel_fields() -> list[pa.Field]:
+    out = []
+    for c in (1, 2, 3):
+        out += [
+            pa.field(f"ch{c}_mean_mm", _F),
+            pa.field(f"ch{c}_std_um", _F),
+            pa.field(f"ch{c}_min_mm", _F),
+            pa.field(f"ch{c}_max_mm", _F),
+            pa.field(f"ch{c}_n", pa.int32()),
+        ]
+    return out
+
+
+POINT_FIELDS = [
+    pa.field("seq", pa.int64()),
+    pa.field("target_index", pa.int32()),
+    pa.field("target_mm", _F),
+    pa.field("run", pa.int32()),
+    pa.field("direction", pa.string()),
+    pa.field("actual_mm", _F),
+    pa.field("deviation_um", _F),
+    pa.field("feedback_mm", _F),
+    *_channel_fields(),
+    pa.field("t_move_start", _F),
+    pa.field("t_in_position", _F),
+    pa.field("t_capture", _F),
+    pa.field("stable", pa.bool_()),
+    pa.field("pitch_urad", _F),
+    pa.field("yaw_urad", _F),
+    pa.field("env_time", _F),
+    pa.field("air_temp_c", _LIST),
+    pa.field("pressure_pa", _F),
+    pa.field("humidity_pct", _F),
+    pa.field("wavelength_nm", _F),
+    pa.field("material_temp_c", _LIST),
+    pa.field("doc", pa.binary()),
+]
+
+SAMPLE_FIELDS = [
+    pa.field("seq", pa.int64()),  # the CapturedPoint.seq this window belongs to
+    pa.field("attempt", pa.int32()),  # 0 = first try; retries after a beam interruption count up
+    pa.field("t", _F),
+    pa.field("ch1_mm", _F),
+    pa.field("ch2_mm", _F),
+    pa.field("ch3_mm", _F),
+    pa.field("status", pa.int32()),
+]
+
+ENV_FIELDS = [
+    pa.field("time", _F),
+    pa.field("seq", pa.int64()),  # point seq for a reading taken at a capture, null for periodic
+    pa.field("air_temp_c", _LIST),
+    pa.field("pressure_pa", _F),
+    pa.field("humidity_pct", _F),
+    pa.field("wavelength_nm", _F),
+    pa.field("material_temp_c", _LIST),
+]
+
+
+def _schema(fields: list[pa.Field], start: RunStart) -> pa.Schema:
+    return pa.schema(fields, metadata={"axiscal.run_id": start.run_id, "axiscal.run_start": encode_json(start)})
+
+
+def point_row(p: CapturedPoint) -> dict:
+    row = {
+        "seq": p.seq,
+        "target_index": p.target_index,
+        "target_mm": p.target_mm,
+        "run": p.run,
+        "direction": p.direction,
+        "actual_mm": p.actual_mm,
+        "deviation_um": p.deviation_um,
+        "feedback_mm": p.feedback_mm,
+        "t_move_start": p.t_move_start,
+        "t_in_position": p.t_in_position,
+        "t_capture": p.t_capture,
+        "stable": p.stable,
+        "pitch_urad": p.pitch_urad,
+        "yaw_urad": p.yaw_urad,
+        "env_time": p.env.time,
+        "air_temp_c": list(p.env.air_temp_c),
+        "pressure_pa": p.env.pressure_pa,
+        "humidity_pct": p.env.humidity_pct,
+        "wavelength_nm": p.env.wavelength_nm,
+        "material_temp_c": list(p.env.material_temp_c),
+        "doc": encode(p),
+    }
+    for c in (1, 2, 3):
+        s = p.channels[c - 1] if len(p.channels) >= c else None
+        row[f"ch{c}_mean_mm"] = s.mean_mm if s else None
+        row[f"ch{c}_std_um"] = s.std_um if s else None
+        row[f"ch{c}_min_mm"] = s.min_mm if s else None
+        row[f"ch{c}_max_mm"] = s.max_mm if s else None
+        row[f"ch{c}_n"] = s.n if s else None
+    return row
+
+
+def _fsync_write(path: Path, data: bytes) -> None:
+    """Write atomically: temp file, fsync, rename, fsync the directory."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+class _Stream:
+    """One IPC stream segment; every write is flushed and fsynced before returning."""
+
+    def __init__(self, path: Path, schema: pa.Schema):
+        self.path = path
+        self.schema = schema
+        self._file = open(path, "wb")
+        self._writer = pa.ipc.new_stream(self._file, schema)
+        self._sync()
+        _fsync_dir(path.parent)
+
+    def write(self, columns: dict) -> None:
+        batch = pa.RecordBatch.from_pydict(columns, schema=self.schema)
+        self._writer.write_batch(batch)
+        self._sync()
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        try:
+            self._writer.close()
+            self._sync()
+        finally:
+            self._file.close()
+
+
+class RunJournal:
+    """Writer for one run. Thread-safe (the runner writes from a worker thread)."""
+
+    def __init__(self, directory: Path, start: RunStart, segment: int):
+        self.dir = directory
+        self.start = start
+        self.segment = segment
+        self._lock = threading.Lock()
+        self._points = _Stream(directory / f"points-{segment}.arrows", _schema(POINT_FIELDS, start))
+        self._samples = _Stream(directory / f"samples-{segment}.arrows", _schema(SAMPLE_FIELDS, start))
+        self._env = _Stream(directory / f"env-{segment}.arrows", _schema(ENV_FIELDS, start))
+        self.closed = False
+
+    @classmethod
+    def create(cls, data_dir: str | os.PathLike, start: RunStart) -> "RunJournal":
+        d = run_dir(data_dir, start.run_id)
+        d.mkdir(parents=True, exist_ok=False)
+        _fsync_dir(d.parent)
+        _fsync_write(d / START, encode_json(start))
+        return cls(d, start, 0)
+
+    @classmethod
+    def reopen(cls, data_dir: str | os.PathLike, run_id: str) -> "RunJournal":
+        """Continue a run after a crash: new segments after the existing ones; stop.json removed."""
+        d = run_dir(data_dir, run_id)
+        start = read_start(d)
+        if start is None:
+            raise FileNotFoundError(f"run {run_id} has no journal at {d}")
+        (d / STOP).unlink(missing_ok=True)
+        return cls(d, start, next_segment(d))
+
+    def append_point(self, point: CapturedPoint) -> None:
+        row = point_row(point)
+        with self._lock:
+            self._points.write({k: [v] for k, v in row.items()})
+
+    def append_samples(self, seq: int, attempt: int, t: list[float], ch1: list[float], ch2: list[float], ch3: list[float], status: list[int]) -> None:
+        n = len(t)
+        with self._lock:
+            self._samples.write(
+                {"seq": [seq] * n, "attempt": [attempt] * n, "t": t, "ch1_mm": ch1, "ch2_mm": ch2, "ch3_mm": ch3, "status": status}
+            )
+
+    def append_env(self, env: EnvReading, seq: int | None = None) -> None:
+        with self._lock:
+            if self.closed:
+                return
+            self._env.write(
+                {
+                    "time": [env.time],
+                    "seq": [seq],
+                    "air_temp_c": [list(env.air_temp_c)],
+                    "pressure_pa": [env.pressure_pa],
+                    "humidity_pct": [env.humidity_pct],
+                    "wavelength_nm": [env.wavelength_nm],
+                    "material_temp_c": [list(env.material_temp_c)],
+                }
+            )
+
+    def finish(self, stop: RunStop) -> None:
+        self.close()
+        _fsync_write(self.dir / STOP, encode_json(stop))
+
+    def close(self) -> None:
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            for s in (self._points, self._samples, self._env):
+                try:
+                    s.close()
+                except Exception:  # noqa: BLE001 - closing a broken file must not hide the cause
+                    pass
+
+
+# ---- reading -----------------------------------------------------------------------
+
+
+def next_segment(d: Path) -> int:
+    nums = [int(m.group(2)) for p in d.iterdir() if (m := _SEGMENT.match(p.name))]
+    return max(nums) + 1 if nums else 0
+
+
+def segments(d: Path, kind: str) -> list[Path]:
+    found = [(int(m.group(2)), p) for p in d.iterdir() if (m := _SEGMENT.match(p.name)) and m.group(1) == kind] if d.is_dir() else []
+    return [p for _, p in sorted(found)]
+
+
+def iter_batches(path: Path) -> Iterator[pa.RecordBatch]:
+    """Every complete batch of a segment; a torn tail (SIGKILL mid-write) ends the stream."""
+    try:
+        data = path.read_bytes()
+        reader = pa.ipc.open_stream(pa.BufferReader(data))
+    except (OSError, pa.ArrowInvalid):
+        return
+    while True:
+        try:
+            batch = reader.read_next_batch()
+        except StopIteration:
+            return
+        except (OSError, pa.ArrowInvalid):
+            return
+        yield batch
+
+
+def read_start(d: Path) -> RunStart | None:
+    try:
+        return decode((d / START).read_bytes(), RunStart, "json")
+    except (OSError, ValueError):
+        return None
+
+
+def read_stop(d: Path) -> RunStop | None:
+    try:
+        return decode((d / STOP).read_bytes(), RunStop, "json")
+    except (OSError, ValueError):
+        return None
+
+
+def read_points(d: Path) -> list[CapturedPoint]:
+    """Every journalled point, in seq order, one per seq (a re-captured seq keeps the last)."""
+    by_seq: dict[int, CapturedPoint] = {}
+    dec = msgspec.msgpack.Decoder(CapturedPoint)
+    for seg in segments(d, "points"):
+        for batch in iter_batches(seg):
+            for doc in batch.column("doc").to_pylist():
+                p = dec.decode(doc)
+                by_seq[p.seq] = p
+    return [by_seq[k] for k in sorted(by_seq)]
+
+
+def read_table(d: Path, kind: str) -> pa.Table | None:
+    """All segments of ``points`` / ``samples`` / ``env`` as one table (None when empty)."""
+    batches = [b for seg in segments(d, kind) for b in iter_batches(seg)]
+    if not batches:
+        return None
+    return pa.Table.from_batches(batches).replace_schema_metadata(None)
+
+
+def read_env(d: Path) -> list[EnvReading]:
+    table = read_table(d, "env")
+    if table is None:
+        return []
+    return [
+        EnvReading(
+            time=r["time"],
+            air_temp_c=r["air_temp_c"] or [],
+            pressure_pa=r["pressure_pa"],
+            humidity_pct=r["humidity_pct"],
+            wavelength_nm=r["wavelength_nm"],
+            material_temp_c=r["material_temp_c"] or [],
+        )
+        for r in table.to_pylist()
+    ]
+
+
+def list_runs(data_dir: str | os.PathLike) -> list[str]:
+    root = runs_root(data_dir)
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if (p / START).is_file())

@@ -1,0 +1,102 @@
+"""The bus answers queries from the asyncio loop in the format the client asked for."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+import msgspec
+import zenoh
+
+from axiscal.daemon.bus import Bus, QueryError, session_config, wants_json
+from axiscal.schemas import ErrorReply, FieldError, JobList
+
+
+def test_json_rule():
+    assert wants_json(b' {"a": 1}', "", "")
+    assert wants_json(b"", "application/json", "")
+    assert wants_json(b"", "", "format=json")
+    assert wants_json(b"", "", "x=1;format=JSON")
+    assert not wants_json(b"\x81\xa1a\x01", "", "")
+    assert not wants_json(b"", "zenoh/bytes", "")
+
+
+async def test_queryable_replies_msgpack_or_json_and_survives_a_failing_handler(port):
+    ep = f"tcp/127.0.0.1:{port}"
+    bus = Bus.open(session_config(listen=[ep]))
+    client = zenoh.open(session_config(connect=[ep]))
+    try:
+        slow = asyncio.Event()
+
+        async def listing(req):
+            return JobList(jobs=[])
+
+        async def broken(req):
+            if req.payload == b"field":
+                raise QueryError([FieldError(field="job.axis", reason="no such axis")])
+            raise RuntimeError("boom")
+
+        async def waits(req):
+            await slow.wait()
+            return JobList(jobs=[])
+
+        bus.queryable("t/jobs", listing)
+        bus.queryable("t/broken", broken)
+        bus.queryable("t/slow", waits)
+        await asyncio.sleep(0.3)
+
+        def get(sel, payload=None, timeout=3.0):
+            return [r.ok.payload.to_bytes() if r.ok else None for r in client.get(sel, payload=payload, timeout=timeout)]
+
+        # a slow handler must not hold up other queries
+        slow_future = asyncio.ensure_future(asyncio.to_thread(get, "t/slow"))
+        await asyncio.sleep(0.05)
+        (mp,) = await asyncio.to_thread(get, "t/jobs")
+        assert msgspec.msgpack.decode(mp, type=JobList) == JobList(jobs=[])
+        (js,) = await asyncio.to_thread(get, "t/jobs?format=json")
+        assert json.loads(js)["kind"] == "jobs"
+        (js2,) = await asyncio.to_thread(get, "t/jobs", b"{}")
+        assert json.loads(js2) == json.loads(js)
+        (err,) = await asyncio.to_thread(get, "t/broken", b"field")
+        assert msgspec.msgpack.decode(err, type=ErrorReply).errors == [FieldError(field="job.axis", reason="no such axis")]
+        (err2,) = await asyncio.to_thread(get, "t/broken", b"{}")
+        assert "boom" in json.loads(err2)["errors"][0]["reason"]
+        (again,) = await asyncio.to_thread(get, "t/jobs")
+        assert again == mp
+        assert not slow_future.done()
+        slow.set()
+        assert len(await slow_future) == 1
+    finally:
+        client.close()
+        await bus.close()
+
+
+async def test_liveliness_token_goes_with_close(port):
+    ep = f"tcp/127.0.0.1:{port}"
+    bus = Bus.open(session_config(listen=[ep]))
+    client = zenoh.open(session_config(connect=[ep]))
+    try:
+        bus.token("t/daemon/alive")
+        await asyncio.sleep(0.3)
+        alive = lambda: [str(r.ok.key_expr) for r in client.liveliness().get("t/daemon/alive", timeout=1.0) if r.ok]
+        assert await asyncio.to_thread(alive) == ["t/daemon/alive"]
+        await bus.close()
+        await asyncio.sleep(0.3)
+        assert await asyncio.to_thread(alive) == []
+    finally:
+        client.close()
+        await bus.close()
+
+
+async def test_open_on_a_port_in_use_is_one_clear_error(port):
+    from axiscal.daemon.bus import BusError
+    import pytest
+
+    ep = f"tcp/127.0.0.1:{port}"
+    bus = Bus.open(session_config(listen=[ep]))
+    try:
+        with pytest.raises(BusError, match="in use") as exc:
+            Bus.open(session_config(listen=[ep]))
+        assert "\n" not in str(exc.value) and ".rs" not in str(exc.value)
+    finally:
+        await bus.close()

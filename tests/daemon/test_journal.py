@@ -1,0 +1,102 @@
+"""The journal keeps every point that was written, even when the writer dies mid-write."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import pyarrow as pa
+
+from axiscal.daemon import journal as jr
+from axiscal.schemas import CapturedPoint, ChannelStats, EnvReading, RunStart, RunStop, TestProgram
+
+
+def _start(run_id: str = "r1") -> RunStart:
+    return RunStart(
+        run_id=run_id, job_id="j1", cell="cell1", time=1.0, program=TestProgram(), targets_mm=[10.0, 20.0],
+        plan=[], soft_limits_mm=(0.0, 200.0), datum_mm=10.0, devices=[], software_version="t",
+    )
+
+
+def _point(seq: int) -> CapturedPoint:
+    env = EnvReading(time=seq, air_temp_c=[20.0, 20.1], pressure_pa=101325.0, humidity_pct=40.0, wavelength_nm=632.99)
+    ch = [ChannelStats(mean_mm=seq + c / 10, std_um=0.1, min_mm=seq, max_mm=seq + 1, n=10) for c in range(3)]
+    return CapturedPoint(
+        seq=seq, target_index=seq % 2, target_mm=10.0 * seq, run=1, direction="up" if seq % 2 else "down",
+        actual_mm=10.0 * seq + 0.001, deviation_um=1.0 + seq, channels=ch, feedback_mm=10.0 * seq, env=env,
+        t_move_start=0.0, t_in_position=1.0, t_capture=2.0, pitch_urad=None if seq else 1.5,
+    )
+
+
+def test_points_round_trip_through_the_journal_with_flat_columns(tmp_path):
+    j = jr.RunJournal.create(tmp_path, _start())
+    pts = [_point(i) for i in range(5)]
+    for p in pts:
+        j.append_point(p)
+    j.append_samples(0, 0, [0.0, 0.1], [1.0, 1.1], [2.0, 2.1], [3.0, 3.1], [0, 1])
+    j.append_env(pts[0].env, seq=0)
+    j.finish(RunStop(run_id="r1", time=3.0, status="ok", points=5))
+    d = jr.run_dir(tmp_path, "r1")
+    assert d == tmp_path / "runs" / "r1"
+    assert jr.read_points(d) == pts
+    assert jr.read_start(d) == _start()
+    assert jr.read_stop(d).status == "ok"
+    table = jr.read_table(d, "points")
+    assert table.column("deviation_um").to_pylist() == [p.deviation_um for p in pts]
+    assert table.column("direction").to_pylist() == [p.direction for p in pts]
+    samples = jr.read_table(d, "samples")
+    assert samples.column("ch2_mm").to_pylist() == [2.0, 2.1] and samples.column("status").to_pylist() == [0, 1]
+    assert jr.read_env(d) == [pts[0].env]
+    # the run-start document travels in the stream's schema metadata too
+    meta = pa.ipc.open_stream(pa.BufferReader((d / "points-0.arrows").read_bytes())).schema.metadata
+    assert b"axiscal.run_start" in meta and b'"run_id":"r1"' in meta[b"axiscal.run_start"]
+
+
+def test_a_torn_tail_loses_only_the_unfinished_batch(tmp_path):
+    j = jr.RunJournal.create(tmp_path, _start())
+    for i in range(3):
+        j.append_point(_point(i))
+    seg = jr.run_dir(tmp_path, "r1") / "points-0.arrows"
+    size = seg.stat().st_size
+    j.append_point(_point(3))
+    data = seg.read_bytes()
+    seg.write_bytes(data[: size + (len(data) - size) // 2])  # half of the fourth batch
+    assert [p.seq for p in jr.read_points(seg.parent)] == [0, 1, 2]
+
+
+def test_resumed_run_appends_a_segment_and_readers_chain_them(tmp_path):
+    j = jr.RunJournal.create(tmp_path, _start())
+    j.append_point(_point(0))
+    j.append_point(_point(1))
+    j.close()
+    j2 = jr.RunJournal.reopen(tmp_path, "r1")
+    assert j2.segment == 1
+    j2.append_point(_point(1))  # recaptured after the crash: the later one wins
+    j2.append_point(_point(2))
+    j2.close()
+    d = jr.run_dir(tmp_path, "r1")
+    assert [p.seq for p in jr.read_points(d)] == [0, 1, 2]
+    assert jr.list_runs(tmp_path) == ["r1"]
+
+
+def test_points_survive_sigkill_of_the_writer(tmp_path):
+    """A writer process killed without any chance to close: everything appended is readable."""
+    code = textwrap.dedent(
+        f"""
+        import os, signal, sys
+        sys.path.insert(0, {os.path.dirname(__file__)!r})
+        from test_journal import _start, _point
+        from axiscal.daemon import journal as jr
+        j = jr.RunJournal.create({str(tmp_path)!r}, _start())
+        for i in range(7):
+            j.append_point(_point(i))
+        os.kill(os.getpid(), signal.SIGKILL)
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert proc.returncode == -9, proc.stderr.decode()
+    d = jr.run_dir(tmp_path, "r1")
+    assert [p.seq for p in jr.read_points(d)] == list(range(7))
+    assert jr.read_stop(d) is None
