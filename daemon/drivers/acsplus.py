@@ -1,0 +1,201 @@
+"""ACSPL+ ASCII wire format, shared by the SPiiPlus driver and our loopback emulator.
+
+One place decides what a complete reply looks like, so driver and emulator cannot drift
+apart. What the controller sends (and what we tolerate, because firmware versions and
+serial/TCP gateways differ):
+
+* a command is ASCII text ended by ``\\r``;
+* the controller answers a command without a value with the prompt ``:``;
+* a query (``?FPOS(0)``) answers ``<value>\\r:`` -- the value may carry leading spaces,
+  ``\\r\\n`` instead of ``\\r``, or the prompt glued to it (``12.5:``);
+* a refused command answers ``?<n>`` (``?1002\\r``, usually followed by the prompt);
+  ``??<n>`` asks for the text of error ``n``.
+
+A stale prompt left over from an earlier reply can lead a value reply (``:12.5\\r:``);
+for queries we skip it, because a query always has a value.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+TERMINATOR = b"\r"
+PROMPT = ord(":")
+_BLANKS = b" \t\r\n\x00"
+_ERROR = re.compile(rb"\?(\d+)[ \t]*(?:\r\n|\r|\n|:|$)")
+
+
+@dataclass(frozen=True, slots=True)
+class Reply:
+    """One framed controller reply: either an error number or the text before the prompt."""
+
+    body: str = ""
+    error: int | None = None
+    prompted: bool = True  # False: an error number whose prompt has not arrived (yet)
+
+
+def take_reply(buf: bytearray, expect_value: bool) -> Reply | None:
+    """Cut one complete reply off the front of ``buf`` (in place), or return None to wait for more.
+
+    ``expect_value`` is True for queries: a bare prompt then cannot be their answer,
+    so it is dropped as stale instead of being returned as an empty value.
+    """
+    while True:
+        start = _skip_blanks(buf, 0, skip_prompts=expect_value)
+        if start == len(buf):
+            if expect_value:
+                del buf[:]  # only blanks / stale prompts so far
+            return None
+        error = _ERROR.match(buf, start)
+        if error is not None and (error.end() < len(buf) or error.group(0)[-1:] in (b"\r", b"\n", b":")):
+            # swallow the prompt (and blanks) that usually follow the error number
+            end = _skip_blanks(buf, error.end(), skip_prompts=True)
+            code = int(error.group(1))
+            prompted = PROMPT in buf[error.end() - 1 : end]
+            del buf[:end]
+            return Reply(error=code, prompted=prompted)
+        if buf[start : start + 1] == b"?" and re.fullmatch(rb"\?\d*[ \t]*", bytes(buf[start:])):
+            return None  # an error number still arriving
+        end = len(buf.rstrip(_BLANKS))
+        if end <= start or buf[end - 1] != PROMPT:
+            return None
+        body = _clean(bytes(buf[start : end - 1]))
+        del buf[:]
+        if expect_value and not body:
+            continue
+        return Reply(body=body)
+
+
+def _skip_blanks(buf: bytearray, i: int, skip_prompts: bool) -> int:
+    n = len(buf)
+    while i < n and (buf[i] in _BLANKS or (skip_prompts and buf[i] == PROMPT)):
+        i += 1
+    return i
+
+
+def _clean(raw: bytes) -> str:
+    lines = [line.strip() for line in raw.decode("ascii", errors="replace").replace("\r", "\n").split("\n")]
+    return "\n".join(line for line in lines if line)
+
+
+def format_number(value: float) -> str:
+    """How the emulator prints a real: integers without a fraction, others with 10 significant digits."""
+    if isinstance(value, int) or (math.isfinite(value) and value == int(value) and abs(value) < 1e15):
+        return str(int(value))
+    return f"{value:.10g}"
+
+
+def parse_number(text: str) -> float:
+    """A real from a reply, tolerant of blanks and exponent spellings like ``1.25E+001``."""
+    return float(text.split()[0])
+
+
+def parse_int(text: str) -> int:
+    """An integer word (MST, FAULT): the controller may print it as a real (``16.0``)."""
+    return int(float(text.split()[0]))
+
+
+# --- controller error numbers -------------------------------------------------------------
+# Texts of the numbers our driver and emulator use. 1035/1064/2033/3091 are the numbers
+# and texts documented publicly for SPiiPlus (ACSpy's error table); the others are the
+# emulator's picks in the controller's ranges (1xxx syntax, 3xxx runtime, 5xxx motion).
+ERROR_TEXTS: dict[int, str] = {
+    1002: "Unrecognized command",
+    1010: "Syntax error",
+    1035: "Index is out of range",
+    1064: "Undefined global variable",
+    2033: "Mandatory argument is omitted",
+    3091: "Less arguments than required",
+    3018: "Buffer is not compiled",
+    3019: "Buffer is running",
+    3022: "Label is not found",
+    3100: "Motor is disabled",
+    3101: "Motor is moving",
+    3102: "Value is out of range",
+    5023: "Soft right limit",
+    5024: "Soft left limit",
+    5021: "Right limit",
+    5022: "Left limit",
+    5010: "Drive alarm",
+    5041: "Position error",
+    5042: "Critical position error",
+}
+
+# bits of PST(n), the program-state word of buffer n
+PST_COMPILED = 1 << 0
+PST_RUN = 1 << 1
+# bit of MFLAGS(ax): the homing procedure has completed
+MFLAGS_HOME = 1 << 3
+
+
+# --- error map as an ACSPL+ program ---------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class EquidistantMap:
+    """What ``ERRORMAP1D`` takes: a start, a step and one correction per step."""
+
+    base_mm: float
+    step_mm: float
+    corrections_mm: list[float]
+
+
+def equidistant(positions_mm: Sequence[float], corrections_mm: Sequence[float], max_points: int = 2000) -> EquidistantMap:
+    """Resample a correction table onto equal steps (ACS maps have no position column).
+
+    An already equidistant table is passed through unchanged; otherwise the step is the
+    smallest spacing of the table (so no feature is lost), linearly interpolated,
+    limited to ``max_points`` points.
+    """
+    if len(positions_mm) != len(corrections_mm):
+        raise ValueError(f"error map has {len(positions_mm)} positions but {len(corrections_mm)} corrections")
+    if len(positions_mm) < 2:
+        raise ValueError("error map needs at least two points")
+    pairs = sorted(zip(positions_mm, corrections_mm))
+    xs = [float(p) for p, _ in pairs]
+    ys = [float(c) for _, c in pairs]
+    gaps = [b - a for a, b in zip(xs, xs[1:])]
+    if min(gaps) <= 0:
+        raise ValueError("error map positions must be distinct")
+    span = xs[-1] - xs[0]
+    if max(gaps) - min(gaps) <= 1e-9 * max(1.0, span):
+        return EquidistantMap(xs[0], span / (len(xs) - 1), ys)
+    n = min(max_points, int(math.ceil(span / min(gaps) - 1e-9)) + 1)
+    step = span / (n - 1)
+    grid = [xs[0] + i * step for i in range(n)]
+    grid[-1] = xs[-1]
+    return EquidistantMap(xs[0], step, [_interp(x, xs, ys) for x in grid])
+
+
+def _interp(x: float, xs: list[float], ys: list[float]) -> float:
+    lo, hi = 0, len(xs) - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xs[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    t = (x - xs[lo]) / (xs[hi] - xs[lo])
+    return ys[lo] + t * (ys[hi] - ys[lo])
+
+
+def errormap_program(axis: int, table: EquidistantMap, zone: int = 0, array: str = "AXCAL_EMAP") -> list[str]:
+    """The buffer program that installs ``table`` on ``axis`` and switches the map on."""
+    lines = [
+        f"! axiscal error map: axis {axis}, {len(table.corrections_mm)} points",
+        f"GLOBAL REAL {array}({len(table.corrections_mm)})",
+    ]
+    lines += [f"{array}({i})={c:.9g}" for i, c in enumerate(table.corrections_mm)]
+    lines += [
+        f"ERRORMAP1D {axis}, {zone}, {table.base_mm:.9g}, {table.step_mm:.9g}, {array}",
+        f"ERRORMAPON {axis}",
+        "STOP",
+    ]
+    return lines
+
+
+def errormap_switch_program(axis: int, enabled: bool) -> list[str]:
+    return [f"ERRORMAP{'ON' if enabled else 'OFF'} {axis}", "STOP"]
