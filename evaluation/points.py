@@ -1,0 +1,415 @@
+"""The points table: one row per captured approach, normalised to numpy arrays.
+
+Columns (names matched case-insensitively, surrounding blanks ignored):
+
+========================  ==========================================================
+``target_mm``             nominal target position P_i (mm)
+``run``                   run (cycle) number, any integers
+``direction``             ``up``/``down``, ``+``/``-``, ``forward``/``backward`` (any case)
+``actual_mm``             interferometer reading P_ij; deviation = actual − target
+``deviation_um``          or the deviation x_ij directly (wins if both are given)
+========================  ==========================================================
+
+Optional numeric columns are kept when present (see :data:`OPTIONAL_COLUMNS` for the
+aliases): the three channels ``ch1_mm ch2_mm ch3_mm``, ``pitch_urad``/``yaw_urad``,
+``air_temp_c``, ``pressure_pa``, ``humidity_pct``, ``wavelength_nm``,
+``material_temp_c``, ``time_s``. Other columns are ignored.
+
+Small CSV files are parsed with the standard library (importing polars costs ~0.3 s,
+more than the whole evaluation of a normal test); large CSV and Parquet files go
+through polars / pyarrow.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+REQUIRED = ("target_mm", "run", "direction")
+
+#: canonical name -> accepted spellings (lower case)
+OPTIONAL_COLUMNS: dict[str, tuple[str, ...]] = {
+    "ch1_mm": ("ch1_mm", "ch1"),
+    "ch2_mm": ("ch2_mm", "ch2"),
+    "ch3_mm": ("ch3_mm", "ch3"),
+    "pitch_urad": ("pitch_urad",),
+    "yaw_urad": ("yaw_urad",),
+    "air_temp_c": ("air_temp_c", "temperature_c", "temp_c", "air_temperature_c"),
+    "pressure_pa": ("pressure_pa", "air_pressure_pa"),
+    "humidity_pct": ("humidity_pct",),
+    "wavelength_nm": ("wavelength_nm",),
+    "material_temp_c": ("material_temp_c", "material_temperature_c"),
+    "time_s": ("time_s", "t_capture", "time"),
+}
+
+_UP_WORDS = {"up", "+", "forward", "↑", "+1", "1"}
+_DOWN_WORDS = {"down", "-", "backward", "↓", "-1"}
+
+#: Files above this size are parsed by polars instead of the csv module.
+BIG_CSV_BYTES = 2_000_000
+
+#: Targets closer than this (mm) are one target (absorbs float noise like 27.000000001).
+TARGET_DECIMALS = 6
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Points:
+    """A validated points table. ``up`` is True for an approach in the positive direction.
+
+    Row order is the order of the input; nothing here depends on it.
+    """
+
+    target_mm: np.ndarray
+    run: np.ndarray
+    up: np.ndarray
+    deviation_um: np.ndarray
+    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
+    source: str = ""
+
+    def __len__(self) -> int:
+        return int(self.target_mm.shape[0])
+
+    @property
+    def actual_mm(self) -> np.ndarray:
+        return self.target_mm + self.deviation_um / 1000.0
+
+    @property
+    def directions(self) -> tuple[str, ...]:
+        """The directions present, ``("up", "down")`` for a bidirectional test."""
+        has_up = bool(self.up.any())
+        has_down = bool((~self.up).any())
+        return tuple(d for d, present in (("up", has_up), ("down", has_down)) if present)
+
+    def with_deviation(self, deviation_um: np.ndarray) -> Points:
+        return replace(self, deviation_um=np.asarray(deviation_um, dtype=np.float64))
+
+    def column(self, name: str) -> np.ndarray | None:
+        return self.extra.get(name)
+
+    def to_columns(self) -> dict[str, np.ndarray]:
+        """Plain columns (``direction`` as ``up``/``down`` strings), e.g. for a Parquet store."""
+        cols: dict[str, np.ndarray] = {
+            "target_mm": self.target_mm,
+            "run": self.run,
+            "direction": np.where(self.up, "up", "down"),
+            "actual_mm": self.actual_mm,
+            "deviation_um": self.deviation_um,
+        }
+        cols.update(self.extra)
+        return cols
+
+
+# ---------------------------------------------------------------- raw tables
+
+
+@dataclass(slots=True)
+class _RawTable:
+    """Columns as read (numpy arrays of str or numbers) plus how to name a row in errors."""
+
+    columns: dict[str, np.ndarray]
+    n_rows: int
+    source: str
+    where: Callable[[int], str]
+
+
+def _csv_where(i: int) -> str:
+    return f"line {i + 2}"
+
+
+def _row_where(i: int) -> str:
+    return f"row {i + 1}"
+
+
+def _read_small_csv(path: Path, source: str) -> _RawTable:
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        sample = fh.read(4096)
+        fh.seek(0)
+        delimiter = _sniff_delimiter(sample)
+        reader = csv.reader(fh, delimiter=delimiter)
+        header = next(reader, None)
+        if header is None or not any(h.strip() for h in header):
+            raise InputError("file is empty (no header line)", source=source)
+        rows = [r for r in reader if any(c.strip() for c in r)]
+    if not rows:
+        raise InputError("no data rows after the header", source=source)
+    width = len(header)
+    for i, r in enumerate(rows):
+        if len(r) != width:
+            raise InputError(f"{_csv_where(i)}: {len(r)} fields, the header has {width}", source=source)
+    cols = {name: np.array([r[k] for r in rows], dtype=str) for k, name in enumerate(header)}
+    return _RawTable(cols, len(rows), source, _csv_where)
+
+
+def _sniff_delimiter(sample: str) -> str:
+    first = sample.splitlines()[0] if sample else ""
+    for d in (",", ";", "\t"):
+        if d in first:
+            return d
+    return ","
+
+
+def _read_big_csv(path: Path, source: str) -> _RawTable:
+    import polars as pl
+
+    try:
+        df = pl.read_csv(path, infer_schema_length=10_000)
+    except pl.exceptions.NoDataError:
+        raise InputError("file is empty (no header line)", source=source) from None
+    except pl.exceptions.ComputeError:
+        # a value that does not fit the inferred type: read as text and locate it ourselves
+        df = pl.read_csv(path, infer_schema=False)
+    return _from_frame(df, source, _csv_where)
+
+
+def _from_frame(df: Any, source: str, where: Callable[[int], str]) -> _RawTable:
+    cols = {name: df.get_column(name).to_numpy() for name in df.columns}
+    if df.height == 0:
+        raise InputError("no data rows", source=source)
+    return _RawTable(cols, df.height, source, where)
+
+
+def _read_parquet(path: Path, source: str) -> _RawTable:
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises several types for a corrupt file
+        raise InputError(f"not a readable Parquet file ({str(exc).splitlines()[0]})", source=source) from None
+    if table.num_rows == 0:
+        raise InputError("no data rows", source=source)
+    cols = {name: table.column(name).to_numpy() for name in table.column_names}
+    return _RawTable(cols, table.num_rows, source, _row_where)
+
+
+def read_raw(path: str | os.PathLike[str]) -> _RawTable:
+    path = Path(path)
+    source = str(path)
+    if not path.exists():
+        raise InputError("no such file", source=source)
+    if path.is_dir():
+        raise InputError("is a directory, not a points file", source=source)
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            magic = fh.read(4)
+    except OSError as exc:
+        raise InputError(f"cannot read ({exc.strerror or exc})", source=source) from None
+    if size == 0:
+        raise InputError("file is empty", source=source)
+    if magic == b"PAR1" or path.suffix.lower() in (".parquet", ".pq"):
+        return _read_parquet(path, source)
+    try:
+        if size > BIG_CSV_BYTES:
+            return _read_big_csv(path, source)
+        return _read_small_csv(path, source)
+    except UnicodeDecodeError:
+        raise InputError("not a text (CSV) file and not Parquet", source=source) from None
+
+
+# ---------------------------------------------------------------- normalising
+
+
+def _find(columns: Mapping[str, Any], spellings: Sequence[str]) -> str | None:
+    lowered = {str(k).strip().lower(): k for k in columns}
+    for s in spellings:
+        if s in lowered:
+            return lowered[s]
+    return None
+
+
+def _to_float(raw: np.ndarray, name: str, t: _RawTable, *, required: bool) -> np.ndarray:
+    """Convert one column, naming the first bad cell; NaN/inf allowed only in optional columns."""
+    if raw.dtype.kind in "fiub":
+        values = raw.astype(np.float64)
+    else:
+        try:
+            values = np.asarray(raw, dtype=np.float64)
+        except (ValueError, TypeError):
+            values = np.empty(t.n_rows)
+            for i, cell in enumerate(raw):
+                text = "" if cell is None else str(cell).strip()
+                if text == "" and not required:
+                    values[i] = math.nan
+                    continue
+                try:
+                    values[i] = float(text)
+                except ValueError:
+                    what = "empty" if text == "" else f"not a number ({text!r})"
+                    raise InputError(f"{t.where(i)}, column '{name}': {what}", source=t.source) from None
+    if required:
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argmax(bad))
+            what = "empty" if np.isnan(values[i]) and _is_blank(raw[i]) else f"{values[i]!r} is not a finite number"
+            raise InputError(f"{t.where(i)}, column '{name}': {what}", source=t.source)
+    return values
+
+
+def _is_blank(cell: Any) -> bool:
+    return cell is None or (isinstance(cell, str) and cell.strip() == "")
+
+
+def parse_directions(raw: np.ndarray, name: str = "direction", t: _RawTable | None = None) -> np.ndarray:
+    """``up`` flags from direction words; unknown words raise naming the first bad row."""
+    if raw.dtype.kind in "iuf":
+        values = raw.astype(np.float64)
+        ok = (values == 1) | (values == -1)
+        if not ok.all():
+            i = int(np.argmax(~ok))
+            _bad_direction(raw[i], i, name, t)
+        return values > 0
+    text = np.asarray(raw, dtype=object)
+    none = np.array([c is None for c in text], dtype=bool) if text.dtype == object else np.zeros(len(text), bool)
+    if none.any():
+        _bad_direction(None, int(np.argmax(none)), name, t)
+    uniq, inverse = np.unique(text.astype(str), return_inverse=True)
+    mapped = np.empty(len(uniq), dtype=np.int8)
+    for k, word in enumerate(uniq):
+        w = word.strip().lower()
+        if w in _UP_WORDS:
+            mapped[k] = 1
+        elif w in _DOWN_WORDS:
+            mapped[k] = 0
+        else:
+            i = int(np.argmax(inverse == k))
+            _bad_direction(word, i, name, t)
+    return mapped[inverse].astype(bool)
+
+
+def _bad_direction(word: Any, i: int, name: str, t: _RawTable | None) -> None:
+    where = t.where(i) if t else f"row {i + 1}"
+    source = t.source if t else ""
+    shown = "empty" if word is None or str(word).strip() == "" else repr(str(word))
+    raise InputError(
+        f"{where}, column '{name}': unknown direction {shown} (use up/down, +/-, forward/backward)", source=source
+    )
+
+
+def _normalise(t: _RawTable) -> Points:
+    names: dict[str, str] = {}
+    for req in REQUIRED:
+        col = _find(t.columns, (req,))
+        if col is None:
+            have = ", ".join(str(c) for c in t.columns)
+            raise InputError(f"missing column '{req}' (columns found: {have})", source=t.source)
+        names[req] = col
+    dev_col = _find(t.columns, ("deviation_um",))
+    act_col = _find(t.columns, ("actual_mm",))
+    if dev_col is None and act_col is None:
+        have = ", ".join(str(c) for c in t.columns)
+        raise InputError(f"missing column 'actual_mm' or 'deviation_um' (columns found: {have})", source=t.source)
+
+    target = _to_float(t.columns[names["target_mm"]], names["target_mm"], t, required=True)
+    run_f = _to_float(t.columns[names["run"]], names["run"], t, required=True)
+    frac = run_f != np.round(run_f)
+    if frac.any():
+        i = int(np.argmax(frac))
+        raise InputError(f"{t.where(i)}, column '{names['run']}': run {run_f[i]!r} is not a whole number", source=t.source)
+    up = parse_directions(t.columns[names["direction"]], names["direction"], t)
+    if dev_col is not None:
+        deviation = _to_float(t.columns[dev_col], dev_col, t, required=True)
+    else:
+        actual = _to_float(t.columns[act_col], act_col, t, required=True)  # type: ignore[index]
+        deviation = (actual - target) * 1000.0
+
+    extra: dict[str, np.ndarray] = {}
+    for canonical, spellings in OPTIONAL_COLUMNS.items():
+        col = _find(t.columns, spellings)
+        if col is not None:
+            extra[canonical] = _to_float(t.columns[col], col, t, required=False)
+    return make_points(target, run_f.astype(np.int64), up, deviation, extra, source=t.source, where=t.where)
+
+
+def make_points(
+    target_mm: Any,
+    run: Any,
+    up: Any,
+    deviation_um: Any,
+    extra: Mapping[str, Any] | None = None,
+    *,
+    source: str = "",
+    where: Callable[[int], str] = _row_where,
+) -> Points:
+    """Build :class:`Points` from arrays, rejecting duplicate (target, run, direction) rows."""
+    target = np.round(np.asarray(target_mm, dtype=np.float64), TARGET_DECIMALS)
+    run_a = np.asarray(run, dtype=np.int64)
+    up_a = np.asarray(up, dtype=bool)
+    dev = np.asarray(deviation_um, dtype=np.float64)
+    n = target.shape[0]
+    if n == 0:
+        raise InputError("no data rows", source=source)
+    if not (run_a.shape[0] == up_a.shape[0] == dev.shape[0] == n):
+        raise InputError("columns differ in length", source=source)
+    for name, values in (("target_mm", target), ("deviation_um", dev)):
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise InputError(f"{where(i)}, column '{name}': {values[i]!r} is not a finite number", source=source)
+    order = np.lexsort((up_a, run_a, target))
+    same = (
+        (np.diff(target[order]) == 0) & (np.diff(run_a[order]) == 0) & (np.diff(up_a[order].astype(np.int8)) == 0)
+    )
+    if same.any():
+        k = int(np.argmax(same))
+        a, b = sorted((int(order[k]), int(order[k + 1])))
+        d = "up" if up_a[a] else "down"
+        raise InputError(
+            f"{where(b)}: duplicates {where(a)} (target {_fmt_mm(target[a])} mm, run {run_a[a]}, {d})", source=source
+        )
+    ext = {k: np.asarray(v, dtype=np.float64) for k, v in (extra or {}).items()}
+    return Points(target, run_a, up_a, dev, ext, source)
+
+
+def _fmt_mm(x: float) -> str:
+    return f"{x:.6f}".rstrip("0").rstrip(".")
+
+
+# ---------------------------------------------------------------- entry points
+
+
+def load_points(path: str | os.PathLike[str]) -> Points:
+    """Read and validate a points table from a CSV or Parquet file."""
+    return _normalise(read_raw(path))
+
+
+def as_points(data: Any, *, source: str = "") -> Points:
+    """Points from a :class:`Points`, a path, a polars/pandas DataFrame, a pyarrow Table,
+    a mapping of column name → sequence, or a sequence of row mappings."""
+    if isinstance(data, Points):
+        return data
+    if isinstance(data, (str, os.PathLike)):
+        return load_points(data)
+    if hasattr(data, "column_names") and hasattr(data, "num_rows"):  # pyarrow.Table
+        cols = {n: data.column(n).to_numpy() for n in data.column_names}
+        return _normalise(_RawTable(_nonempty(cols, source), data.num_rows, source, _row_where))
+    if hasattr(data, "columns") and hasattr(data, "__getitem__") and not isinstance(data, Mapping):
+        cols = {str(n): np.asarray(data[n]) for n in data.columns}  # polars / pandas
+        n = len(next(iter(cols.values()))) if cols else 0
+        return _normalise(_RawTable(_nonempty(cols, source, n), n, source, _row_where))
+    if isinstance(data, Mapping):
+        cols = {str(k): np.asarray(v) for k, v in data.items()}
+        n = len(next(iter(cols.values()))) if cols else 0
+        return _normalise(_RawTable(_nonempty(cols, source, n), n, source, _row_where))
+    if isinstance(data, Sequence):
+        rows = list(data)
+        if not rows:
+            raise InputError("no data rows", source=source)
+        keys = list(rows[0].keys())
+        cols = {k: np.asarray([r.get(k) for r in rows]) for k in keys}
+        return _normalise(_RawTable(cols, len(rows), source, _row_where))
+    raise TypeError(f"cannot make a points table from {type(data).__name__}")
+
+
+def _nonempty(cols: dict[str, np.ndarray], source: str, n: int | None = None) -> dict[str, np.ndarray]:
+    if not cols or (n is not None and n == 0) or any(len(v) == 0 for v in cols.values()):
+        raise InputError("no data rows", source=source)
+    return cols
