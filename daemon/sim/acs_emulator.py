@@ -1,0 +1,569 @@
+"""A loopback ACS SPiiPlus: speaks ACSPL+ ASCII on TCP, backed by one simulated axis per axis.
+
+It exists so the real driver (:mod:`axiscal.daemon.drivers.acs`) is tested against the
+wire protocol rather than against itself, and so anyone can drive a simulated axis by
+hand (``printf 'ENABLE 0\\rPTP 0, 10\\r?FPOS(0)\\r' | nc 127.0.0.1 701``).
+
+Covered: ``ENABLE``/``DISABLE``/``HALT``/``KILL``/``FCLEAR``/``HOME`` (axis lists),
+``PTP`` (``/r`` relative), ``VEL``/``ACC``/``DEC``/``JERK``/``SLLIMIT``/``SRLIMIT`` assignment
+and query, ``?FPOS``/``?RPOS``/``?FVEL``/``?MST``/``?FAULT``/``?MFLAGS``/``?PE``, ``?VR``,
+``??<n>``, global arrays, buffer programs (``#nD`` clear, ``#nA line`` append, ``#nC``
+compile, ``#nL`` list, ``START n,label|line``, ``STOP n``, ``?PST(n)``, ``?PERR(n)``) with
+``GLOBAL REAL``, assignments, ``TILL``, ``WAIT``, ``STOP``, and ``ERRORMAP1D``/``ERRORMAPON``/
+``ERRORMAPOFF``. Anything else answers ``?1002``. Buffer 8 holds a homing program with
+the labels ``HOME0``, ``HOME1``, ... (``START 8,HOME0``), like the custom homing buffer
+of the seed's cell.
+
+Fault switches for tests: :meth:`hang` (stop answering), :meth:`drop_connections`,
+:meth:`inject_drive_fault` (drive alarm, mid-move if the axis moves).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from axiscal.daemon.clock import Clock, ScaledClock
+from axiscal.daemon.drivers.acsplus import (
+    ERROR_TEXTS,
+    MFLAGS_HOME,
+    PST_COMPILED,
+    PST_RUN,
+    format_number,
+)
+from axiscal.daemon.drivers.base import Fault, MotorStatus
+from axiscal.daemon.sim.errors import E_DISABLED, E_MAP, E_RANGE
+from axiscal.daemon.sim.errors import ERROR_TEXTS as SIM_ERROR_TEXTS
+
+FIRMWARE = "ACS Motion Control SPiiPlus (axiscal emulator) v3.13.00"
+HOME_BUFFER = 8
+N_BUFFERS = 16
+
+E_UNRECOGNIZED = 1002
+E_SYNTAX = 1010
+E_INDEX = 1035
+E_UNDEFINED = 1064
+E_MISSING_ARG = 2033
+E_NOT_COMPILED = 3018
+E_RUNNING = 3019
+E_NO_LABEL = 3022
+
+_TEXTS = {**ERROR_TEXTS, **SIM_ERROR_TEXTS}
+# MERR(ax): the motor error code the controller latches for a fault (emulator's numbering)
+_FAULT_CODES = [
+    (Fault.DRIVE_ALARM, 5010),
+    (Fault.CRITICAL_POSITION_ERROR, 5042),
+    (Fault.POSITION_ERROR, 5041),
+    (Fault.RIGHT_LIMIT, 5021),
+    (Fault.LEFT_LIMIT, 5022),
+    (Fault.SOFT_RIGHT_LIMIT, 5023),
+    (Fault.SOFT_LEFT_LIMIT, 5024),
+]
+_BITS = {
+    "MST": {"ENABLED": MotorStatus.ENABLED, "OPEN": MotorStatus.OPEN_LOOP, "INPOS": MotorStatus.IN_POSITION,
+            "MOVE": MotorStatus.MOVING, "ACC": MotorStatus.ACCELERATING},
+    "FAULT": {"RL": Fault.RIGHT_LIMIT, "LL": Fault.LEFT_LIMIT, "SRL": Fault.SOFT_RIGHT_LIMIT,
+              "SLL": Fault.SOFT_LEFT_LIMIT, "DRIVE": Fault.DRIVE_ALARM, "PE": Fault.POSITION_ERROR,
+              "CPE": Fault.CRITICAL_POSITION_ERROR},
+    "MFLAGS": {"HOME": MFLAGS_HOME},
+    "PST": {"COMPILED": PST_COMPILED, "RUN": PST_RUN},
+}
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_RE = {
+    "errtext": re.compile(r"\?\?\s*(\d+)"),
+    "query_idx": re.compile(r"\?\s*([A-Z_]\w*)\s*\(\s*(\d+)\s*\)"),
+    "query": re.compile(r"\?\s*([A-Z_]\w*)"),
+    "assign_idx": re.compile(r"([A-Z_]\w*)\s*\(\s*(\d+)\s*\)\s*=\s*(.+)"),
+    "assign": re.compile(r"([A-Z_]\w*)\s*=\s*(.+)"),
+    "axes_cmd": re.compile(r"(ENABLE|DISABLE|HALT|KILL|FCLEAR|ERRORMAPON|ERRORMAPOFF)\b\s*\(?\s*([\d\s,]*?)\s*\)?\s*"),
+    "home": re.compile(r"HOME\s*\(?\s*(\d+)\s*\)?\s*(?:,.*)?"),
+    "ptp": re.compile(r"PTP\s*(/[A-Z]+)?\s+\(?\s*(\d+)\s*\)?\s*,\s*(.+)"),
+    "errormap": re.compile(r"ERRORMAP1D\s*\(?\s*(\d+)\s*,\s*(\d+)\s*,\s*(\S+?)\s*,\s*(\S+?)\s*,\s*([A-Z_]\w*)\s*\)?"),
+    "start": re.compile(r"START\s+(\d+)\s*,\s*(\w+)"),
+    "stop_buf": re.compile(r"STOP\s+(\d+)"),
+    "prog": re.compile(r"#\s*(\d+)\s*([DACL])(?:\s(.*))?", re.S | re.I),
+    "decl": re.compile(r"(?:GLOBAL\s+)?(REAL|INT)\s+([A-Z_]\w*)\s*(?:\(\s*(\d+)\s*\))?"),
+    "till": re.compile(r"TILL\s+(\^?)\s*([A-Z_]\w*)\s*\(\s*(\d+)\s*\)\s*\.\s*#\s*(\w+)(?:\s*,\s*(\d+))?"),
+    "wait": re.compile(r"WAIT\s+(" + _NUM + ")"),
+    "label": re.compile(r"([A-Z_]\w*)\s*:"),
+}
+
+
+class AcsCommandError(Exception):
+    """A refused statement: the emulator answers ``?<code>``."""
+
+    def __init__(self, code: int, text: str | None = None):
+        super().__init__(code, text)
+        self.code = code
+        self.text = text
+
+
+@dataclass
+class _Buffer:
+    lines: list[str] = field(default_factory=list)
+    compiled: bool = False
+    labels: dict[str, int] = field(default_factory=dict)
+    task: asyncio.Task | None = None
+    error: int = 0
+
+    @property
+    def running(self) -> bool:
+        return self.task is not None and not self.task.done()
+
+    @property
+    def state(self) -> int:
+        return (PST_COMPILED if self.compiled else 0) | (PST_RUN if self.running else 0)
+
+
+def _default_axes(n: int, clock: Clock, seed: int, model: Any) -> list[Any]:
+    from axiscal.daemon.sim.axis import SimAxis
+
+    return [SimAxis(model=model, clock=clock, seed=seed, index=i) for i in range(n)]
+
+
+class AcsEmulator:
+    """Serve ACSPL+ on ``host:port`` (port 0 picks a free one; see :attr:`port` after start)."""
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 701,
+        axes: int = 1,
+        clock: Clock | None = None,
+        sim_axes: Sequence[Any] | None = None,
+        *,
+        seed: int = 0,
+        model: Any = None,
+        firmware: str = FIRMWARE,
+    ):
+        self.host = host
+        self._port = port
+        self.clock = clock or ScaledClock(1.0)
+        self.axes = list(sim_axes) if sim_axes is not None else _default_axes(axes, self.clock, seed, model)
+        if not self.axes:
+            raise ValueError("the emulator needs at least one axis")
+        self.firmware = firmware
+        self.buffers = [_Buffer() for _ in range(N_BUFFERS)]
+        self.globals: dict[str, list[float]] = {}
+        self.error_maps: dict[int, tuple[int, float, float, list[float]]] = {}  # axis: (zone, base, step, values)
+        self.commands_seen = 0
+        self._texts = dict(_TEXTS)
+        self._hanging = False
+        self._server: asyncio.base_events.Server | None = None
+        self._writers: set[asyncio.StreamWriter] = set()
+        self._handlers: set[asyncio.Task] = set()
+        self._load_homing_buffer()
+
+    # --- server ----------------------------------------------------------------------------
+
+    @property
+    def port(self) -> int:
+        if self._server is not None and self._server.sockets:
+            return self._server.sockets[0].getsockname()[1]
+        return self._port
+
+    async def start(self) -> AcsEmulator:
+        self._server = await asyncio.start_server(self._serve, self.host, self._port)
+        return self
+
+    async def stop(self) -> None:
+        for buf in self.buffers:
+            if buf.task is not None:
+                buf.task.cancel()
+        if self._server is not None:
+            self._server.close()
+        self.drop_connections()
+        if self._handlers:
+            await asyncio.wait(list(self._handlers), timeout=2.0)
+        if self._server is not None:
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self._server.wait_closed(), 2.0)
+            self._server = None
+
+    async def serve_forever(self) -> None:
+        if self._server is None:
+            await self.start()
+        assert self._server is not None
+        await self._server.serve_forever()
+
+    async def __aenter__(self) -> AcsEmulator:
+        return await self.start()
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self._writers.add(writer)
+        task = asyncio.current_task()
+        if task is not None:
+            self._handlers.add(task)
+        pending = b""
+        try:
+            while True:
+                data = await reader.read(4096)
+                if not data:
+                    break
+                pending += data
+                *lines, pending = re.split(rb"[\r\n]", pending)
+                for raw in lines:
+                    text = raw.decode("ascii", errors="replace").strip()
+                    if not text or self.hanging:
+                        continue
+                    writer.write(self.reply(text).encode("ascii"))
+                await writer.drain()
+        except (ConnectionError, OSError):
+            pass
+        finally:
+            self._writers.discard(writer)
+            writer.close()
+            self._handlers.discard(task)  # type: ignore[arg-type]
+
+    # --- fault switches ----------------------------------------------------------------------
+
+    @property
+    def hanging(self) -> bool:
+        return self._hanging or any(getattr(sim, "hung", False) for sim in self.axes)
+
+    def hang(self, on: bool = True) -> None:
+        """Keep connections open but stop answering (a controller that froze)."""
+        self._hanging = on
+
+    def drop_connections(self) -> None:
+        """Reset every client connection at once (a controller that rebooted or a cable pulled)."""
+        for writer in list(self._writers):
+            writer.transport.abort()
+        self._writers.clear()
+
+    def inject_drive_fault(self, axis: int = 0, after_s: float = 0.0) -> None:
+        """Drive alarm on ``axis`` after ``after_s`` simulated seconds: the motion stops, the motor disables."""
+        self._sim(axis).inject_drive_fault(after_s=after_s)
+
+    # --- interpreter ------------------------------------------------------------------------
+
+    def reply(self, text: str) -> str:
+        """The exact bytes (as text) the controller sends back for one command line."""
+        self.commands_seen += 1
+        try:
+            value = self.execute(text)
+        except AcsCommandError as exc:
+            self._remember_text(exc)
+            return f"?{exc.code}\r:"
+        return ":" if value is None else f"{value}\r:"
+
+    def _remember_text(self, exc: AcsCommandError) -> None:
+        """``??n`` gives the controller's generic text; a specific message only where none exists."""
+        if exc.text and exc.code not in self._texts:
+            self._texts[exc.code] = exc.text
+
+    def execute(self, text: str, buffer: int | None = None) -> str | None:
+        """Run one statement; returns the value text of a query, None for a command."""
+        stmt = text.strip()
+        upper = stmt.upper()
+        if (m := _RE["prog"].fullmatch(stmt)) is not None and buffer is None:
+            return self._program_command(int(m.group(1)), m.group(2).upper(), m.group(3) or "")
+        if (m := _RE["errtext"].fullmatch(upper)) is not None:
+            return self._texts.get(int(m.group(1)), f"Error {m.group(1)}: no description")
+        if upper == "?VR":
+            return self.firmware
+        if (m := _RE["query_idx"].fullmatch(upper)) is not None:
+            return self._query(m.group(1), int(m.group(2)))
+        if (m := _RE["query"].fullmatch(upper)) is not None:
+            return self._query(m.group(1), None)
+        if (m := _RE["ptp"].fullmatch(upper)) is not None:
+            return self._ptp(m.group(1) or "", int(m.group(2)), self._value(m.group(3)))
+        if (m := _RE["home"].fullmatch(upper)) is not None:
+            sim = self._sim(int(m.group(1)))
+            self._guard(sim.home)
+            return None
+        if (m := _RE["axes_cmd"].fullmatch(upper)) is not None:
+            return self._axes_command(m.group(1), m.group(2))
+        if (m := _RE["errormap"].fullmatch(upper)) is not None:
+            return self._errormap(int(m.group(1)), int(m.group(2)), self._value(m.group(3)), self._value(m.group(4)), m.group(5))
+        if (m := _RE["start"].fullmatch(upper)) is not None:
+            return self._start(int(m.group(1)), m.group(2))
+        if (m := _RE["stop_buf"].fullmatch(upper)) is not None:
+            self._stop(int(m.group(1)))
+            return None
+        if (m := _RE["assign_idx"].fullmatch(upper)) is not None:
+            self._assign(m.group(1), int(m.group(2)), self._value(m.group(3)))
+            return None
+        if (m := _RE["assign"].fullmatch(upper)) is not None:
+            self._assign(m.group(1), None, self._value(m.group(2)))
+            return None
+        raise AcsCommandError(E_UNRECOGNIZED)
+
+    def _sim(self, axis: int) -> Any:
+        if not 0 <= axis < len(self.axes):
+            raise AcsCommandError(E_INDEX)
+        return self.axes[axis]
+
+    def _value(self, text: str) -> float:
+        text = text.strip()
+        if re.fullmatch(_NUM, text):
+            return float(text)
+        m = re.fullmatch(r"([A-Z_]\w*)\s*(?:\(\s*(\d+)\s*\))?", text.upper())
+        if m is None:
+            raise AcsCommandError(E_SYNTAX)
+        return float(self._query(m.group(1), int(m.group(2)) if m.group(2) else None))
+
+    def faults(self, axis: int) -> Fault:
+        return Fault(self._sim(axis).faults())
+
+    def status(self, axis: int) -> MotorStatus:
+        return MotorStatus(self._sim(axis).status())
+
+    def _axis_vars(self) -> dict[str, Callable[[int], float]]:
+        return {
+            "FPOS": lambda a: self._sim(a).feedback_mm(),
+            "RPOS": lambda a: self._sim(a).reference_mm(),
+            "APOS": lambda a: self._sim(a).reference_mm(),
+            "PE": lambda a: self._sim(a).reference_mm() - self._sim(a).feedback_mm(),
+            "FVEL": lambda a: self._sim(a).velocity_mm_s(),
+            "MST": lambda a: int(self.status(a)),
+            "FAULT": lambda a: int(self.faults(a)),
+            "MERR": lambda a: next((code for bit, code in _FAULT_CODES if bit in self.faults(a)), 0),
+            "MFLAGS": lambda a: MFLAGS_HOME if self._sim(a).homed else 0,
+            "VEL": lambda a: self._sim(a).velocity,
+            "ACC": lambda a: self._sim(a).acceleration,
+            "DEC": lambda a: self._sim(a).deceleration,
+            "JERK": lambda a: self._sim(a).jerk,
+            "SLLIMIT": lambda a: self._sim(a).soft_limits[0],
+            "SRLIMIT": lambda a: self._sim(a).soft_limits[1],
+        }
+
+    def _query(self, name: str, index: int | None) -> str:
+        axis_vars = self._axis_vars()
+        if name in axis_vars:
+            if index is None:
+                raise AcsCommandError(E_MISSING_ARG)
+            return format_number(axis_vars[name](index))
+        if name in ("PST", "PERR"):
+            if index is None:
+                raise AcsCommandError(E_MISSING_ARG)
+            buf = self._buffer(index)
+            return str(buf.state if name == "PST" else buf.error)
+        if name in self.globals:
+            values = self.globals[name]
+            if index is None:
+                if len(values) != 1:
+                    return "\r".join(format_number(v) for v in values)
+                index = 0
+            if not 0 <= index < len(values):
+                raise AcsCommandError(E_INDEX)
+            return format_number(values[index])
+        raise AcsCommandError(E_UNDEFINED)
+
+    def _assign(self, name: str, index: int | None, value: float) -> None:
+        setters: dict[str, Callable[[Any, float], None]] = {
+            "VEL": lambda s, v: s.set_velocity(v),
+            "ACC": lambda s, v: s.set_acceleration(v),
+            "DEC": lambda s, v: s.set_deceleration(v),
+            "JERK": lambda s, v: s.set_jerk(v),
+            "SLLIMIT": lambda s, v: s.set_soft_limits(v, s.soft_limits[1]),
+            "SRLIMIT": lambda s, v: s.set_soft_limits(s.soft_limits[0], v),
+        }
+        if name in setters:
+            if index is None:
+                raise AcsCommandError(E_MISSING_ARG)
+            try:
+                setters[name](self._sim(index), value)
+            except ValueError as exc:
+                raise AcsCommandError(E_RANGE, str(exc)) from None
+            return
+        if name in self._axis_vars() or name in ("PST", "PERR"):
+            raise AcsCommandError(E_RANGE, "Read-only variable")
+        if name not in self.globals:
+            raise AcsCommandError(E_UNDEFINED)
+        values = self.globals[name]
+        i = 0 if index is None else index
+        if not 0 <= i < len(values):
+            raise AcsCommandError(E_INDEX)
+        values[i] = value
+
+    def _axes(self, spec: str, default_all: bool = False) -> list[int]:
+        spec = spec.strip()
+        if not spec:
+            if default_all:
+                return list(range(len(self.axes)))
+            raise AcsCommandError(E_MISSING_ARG)
+        try:
+            axes = [int(p) for p in spec.replace(" ", ",").split(",") if p]
+        except ValueError:
+            raise AcsCommandError(E_SYNTAX) from None
+        for a in axes:
+            self._sim(a)
+        return axes
+
+    def _axes_command(self, verb: str, spec: str) -> None:
+        for a in self._axes(spec, default_all=verb == "FCLEAR"):
+            sim = self.axes[a]
+            if verb == "ENABLE":
+                self._guard(sim.enable)
+            elif verb == "DISABLE":
+                sim.disable()
+            elif verb == "HALT":
+                sim.halt()
+            elif verb == "KILL":
+                sim.kill()
+            elif verb == "FCLEAR":
+                sim.clear_faults()
+            elif verb == "ERRORMAPON":
+                self._guard(lambda: sim.set_error_map_enabled(True))
+            elif verb == "ERRORMAPOFF":
+                self._guard(lambda: sim.set_error_map_enabled(False))
+        return None
+
+    def _guard(self, action: Callable[[], Any]) -> Any:
+        """Run a simulator command, turning its refusal into the controller's error reply."""
+        try:
+            return action()
+        except Exception as exc:
+            code = getattr(exc, "code", None)
+            if code is None:
+                raise
+            raise AcsCommandError(int(code), getattr(exc, "message", None) or str(exc)) from None
+
+    def _ptp(self, switches: str, axis: int, target: float) -> None:
+        sim = self._sim(axis)
+        if "R" in switches:
+            self._guard(lambda: sim.move_by(target))
+        else:
+            self._guard(lambda: sim.move_to(target))
+        return None
+
+    def _errormap(self, axis: int, zone: int, base: float, step: float, array: str) -> None:
+        sim = self._sim(axis)
+        if array not in self.globals:
+            raise AcsCommandError(E_UNDEFINED)
+        if not step > 0:
+            raise AcsCommandError(E_RANGE, "Error map step must be positive")
+        values = list(self.globals[array])
+        self._guard(lambda: sim.set_error_map(base, step, values))
+        self.error_maps[axis] = (zone, base, step, values)
+        return None
+
+    # --- buffers ------------------------------------------------------------------------------
+
+    def _buffer(self, n: int) -> _Buffer:
+        if not 0 <= n < N_BUFFERS:
+            raise AcsCommandError(E_INDEX)
+        return self.buffers[n]
+
+    def _program_command(self, n: int, op: str, arg: str) -> str | None:
+        buf = self._buffer(n)
+        if op == "L":
+            return "\r".join(buf.lines) if buf.lines else " "
+        if buf.running:
+            raise AcsCommandError(E_RUNNING)
+        if op == "D":
+            buf.lines, buf.compiled, buf.labels, buf.error = [], False, {}, 0
+        elif op == "A":
+            buf.lines.append(arg.rstrip())
+            buf.compiled = False
+        elif op == "C":
+            self._compile(buf)
+        return None
+
+    def _compile(self, buf: _Buffer) -> None:
+        labels: dict[str, int] = {}
+        for number, line in enumerate(buf.lines, start=1):
+            stmt = _strip_comment(line).upper()
+            if (m := _RE["label"].fullmatch(stmt)) is not None:
+                labels[m.group(1)] = number
+            elif (m := _RE["decl"].fullmatch(stmt)) is not None:
+                size = int(m.group(3) or 1)
+                if size < 1:
+                    raise AcsCommandError(E_RANGE)
+                if len(self.globals.get(m.group(2), [])) != size:
+                    self.globals[m.group(2)] = [0.0] * size
+            elif stmt and not _looks_like_statement(stmt):
+                buf.compiled = False
+                raise AcsCommandError(E_UNRECOGNIZED, f"Unrecognized statement in line {number}")
+        buf.labels, buf.compiled, buf.error = labels, True, 0
+
+    def _start(self, n: int, where: str) -> None:
+        buf = self._buffer(n)
+        if not buf.compiled:
+            raise AcsCommandError(E_NOT_COMPILED)
+        if buf.running:
+            raise AcsCommandError(E_RUNNING)
+        if where.isdigit():
+            line = int(where)
+            if not 1 <= line <= max(1, len(buf.lines)):
+                raise AcsCommandError(E_INDEX)
+        elif where in buf.labels:
+            line = buf.labels[where]
+        else:
+            raise AcsCommandError(E_NO_LABEL)
+        buf.error = 0
+        buf.task = asyncio.get_running_loop().create_task(self._run(n, buf, line))
+        return None
+
+    def _stop(self, n: int) -> None:
+        buf = self._buffer(n)
+        if buf.task is not None:
+            buf.task.cancel()
+
+    async def _run(self, n: int, buf: _Buffer, line: int) -> None:
+        """Execute from ``line`` (1-based) to ``STOP`` or the end; a refused statement stops it with PERR set."""
+        lines = list(buf.lines)
+        i = line - 1
+        while i < len(lines):
+            stmt = _strip_comment(lines[i]).strip()
+            upper = stmt.upper()
+            i += 1
+            if not stmt or _RE["label"].fullmatch(upper) or _RE["decl"].fullmatch(upper):
+                continue
+            if upper in ("STOP", "RET"):
+                break
+            try:
+                if (m := _RE["till"].fullmatch(upper)) is not None:
+                    await self._till(m.group(1) == "^", m.group(2), int(m.group(3)), m.group(4), m.group(5))
+                elif (m := _RE["wait"].fullmatch(upper)) is not None:
+                    await self.clock.sleep(float(m.group(1)) / 1000.0)
+                else:
+                    self.execute(stmt, buffer=n)
+            except AcsCommandError as exc:
+                self._remember_text(exc)
+                buf.error = exc.code
+                return
+            await asyncio.sleep(0)
+
+    async def _till(self, negate: bool, var: str, index: int, bit: str, timeout_ms: str | None) -> None:
+        bits = _BITS.get(var)
+        if bits is None or bit not in bits:
+            raise AcsCommandError(E_SYNTAX)
+        mask = int(bits[bit])
+        t_end = None if timeout_ms is None else self.clock.now() + int(timeout_ms) / 1000.0
+        while True:
+            word = int(float(self._query(var, index)))
+            if bool(word & mask) != negate:
+                return
+            if t_end is not None and self.clock.now() >= t_end:
+                return
+            await asyncio.sleep(0.001)
+
+    def _load_homing_buffer(self) -> None:
+        buf = self.buffers[HOME_BUFFER]
+        for a in range(len(self.axes)):
+            buf.lines += [f"HOME{a}:", f"HOME {a}", f"TILL MFLAGS({a}).#HOME", f"TILL ^MST({a}).#MOVE", "STOP"]
+        self._compile(buf)
+
+
+def _strip_comment(line: str) -> str:
+    return line.split("!", 1)[0].strip()
+
+
+_STATEMENT_KEYS = ("prog", "query_idx", "query", "ptp", "home", "axes_cmd", "errormap", "start", "stop_buf",
+                   "assign_idx", "assign", "till", "wait")
+
+
+def _looks_like_statement(stmt: str) -> bool:
+    if stmt in ("STOP", "RET"):
+        return True
+    return any(_RE[k].fullmatch(stmt) for k in _STATEMENT_KEYS)
