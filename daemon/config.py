@@ -1,0 +1,213 @@
+"""The cell configuration (TOML): which driver each instrument uses, the bus, the simulator.
+
+Without a file the cell is the built-in simulator (``default_config()``), so a fresh
+checkout demos at once; a real cell names its ACS controller and interferometer.
+Every mistake is reported with the dotted path of the offending key.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+import msgspec
+
+from axiscal.daemon.sim.axis import AxisModel
+from axiscal.daemon.sim.environment import EnvironmentModel
+
+__all__ = [
+    "ConfigError",
+    "CellConfig",
+    "ZenohConfig",
+    "SimAxisConfig",
+    "AcsAxisConfig",
+    "AxisConfig",
+    "SimInterferometerConfig",
+    "AttocubeConfig",
+    "SiosConfig",
+    "InterferometerConfig",
+    "SimulatorConfig",
+    "SimFaults",
+    "load_config",
+    "parse_config",
+    "default_config",
+]
+
+Port = Annotated[int, msgspec.Meta(ge=1, le=65535)]
+Positive = Annotated[float, msgspec.Meta(gt=0)]
+NonNeg = Annotated[float, msgspec.Meta(ge=0)]
+
+
+class ConfigError(ValueError):
+    """A configuration file is unreadable or invalid; the message names the file and the key."""
+
+
+class _Struct(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    pass
+
+
+class ZenohConfig(_Struct):
+    """Where the daemon's Zenoh peer listens and connects; scouting stays off unless asked for."""
+
+    listen: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    connect: list[str] = msgspec.field(default_factory=list)
+    multicast_scouting: bool = False
+    config_file: str | None = None  # a raw Zenoh JSON5 config; the keys above override it
+
+
+class _AxisCommon(_Struct, kw_only=True):
+    in_position_window_mm: Positive | None = None  # None: the controller's own (TARGRAD)
+    move_timeout_s: Positive = 60.0
+    home_timeout_s: Positive = 120.0
+    home_on_start: bool = True
+
+
+class SimAxisConfig(_AxisCommon, tag="sim", tag_field="driver"):
+    """A simulated axis; ``model`` overrides ``[simulator.axis]`` for this axis only."""
+
+    index: Annotated[int, msgspec.Meta(ge=0)] = 0
+    model: AxisModel | None = None
+
+
+class AcsAxisConfig(_AxisCommon, tag="acs", tag_field="driver"):
+    """One axis of an ACS SPiiPlus over ACSPL+ ASCII on TCP."""
+
+    host: str
+    port: Port = 701
+    axis: Annotated[int, msgspec.Meta(ge=0)] = 0
+    timeout_s: Positive = 2.0
+
+
+AxisConfig = SimAxisConfig | AcsAxisConfig
+
+
+class SimInterferometerConfig(_Struct, tag="sim", tag_field="driver"):
+    sample_rate_hz: Positive = 10_000.0
+    abbe_vertical_mm: float = 25.0
+    abbe_horizontal_mm: float = 12.0
+    pitch_baseline_mm: Positive = 12.0
+    yaw_baseline_mm: Positive = 12.0
+    noise_nm: NonNeg = 3.0
+    beam_sign: Literal[1, -1] = 1
+    max_real_rate_hz: Positive = 10_000.0  # cap on streamed samples per real second at high time scales
+    batch_size: Annotated[int, msgspec.Meta(ge=1)] = 100
+
+
+class AttocubeConfig(_Struct, tag="attocube", tag_field="driver"):
+    """attocube IDS3010 over JSON-RPC 2.0 (TCP)."""
+
+    host: str
+    port: Port = 9090
+    timeout_s: Positive = 2.0
+
+
+class SiosConfig(_Struct, tag="sios", tag_field="driver"):
+    """SIOS SP 2000 TR through the vendor ``siosifm`` library."""
+
+    library_path: str
+    connection: Literal["usb", "com", "network"] = "usb"
+    address: str = ""  # COM port name or network address; empty for the first USB device
+    sample_rate_hz: Positive = 10_000.0
+    timeout_s: Positive = 2.0
+
+
+InterferometerConfig = SimInterferometerConfig | AttocubeConfig | SiosConfig
+
+
+class SimFaults(_Struct):
+    """Scheduled faults for demos and training, in simulated seconds after the cell starts (None: never)."""
+
+    drive_fault_after_s: NonNeg | None = None
+    motion_connection_drop_after_s: NonNeg | None = None
+    motion_hang_after_s: NonNeg | None = None
+    ifm_connection_drop_after_s: NonNeg | None = None
+    ifm_hang_after_s: NonNeg | None = None
+    beam_interruption_after_s: NonNeg | None = None
+    beam_interruption_s: Positive = 2.0
+    spike_after_s: NonNeg | None = None
+    spike_mm: float = 0.005
+
+
+class SimulatorConfig(_Struct):
+    seed: int = 0
+    axis: AxisModel = msgspec.field(default_factory=AxisModel)
+    environment: EnvironmentModel = msgspec.field(default_factory=EnvironmentModel)
+    faults: SimFaults = msgspec.field(default_factory=SimFaults)
+
+
+class CellConfig(_Struct):
+    cell: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_\-]+$")] = "cell1"
+    prefix: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")] = "axiscal"
+    data_dir: str = "./var"
+    time_scale: Positive = 1.0  # simulator only: simulated seconds per real second
+    zenoh: ZenohConfig = msgspec.field(default_factory=ZenohConfig)
+    axes: dict[str, AxisConfig] = msgspec.field(default_factory=lambda: {"X": SimAxisConfig()})
+    interferometer: InterferometerConfig = msgspec.field(default_factory=SimInterferometerConfig)
+    simulator: SimulatorConfig = msgspec.field(default_factory=SimulatorConfig)
+
+    @property
+    def simulated(self) -> bool:
+        return isinstance(self.interferometer, SimInterferometerConfig) or any(isinstance(a, SimAxisConfig) for a in self.axes.values())
+
+
+def default_config() -> CellConfig:
+    """The built-in simulated cell: one axis ``X`` and a simulated triple-beam interferometer."""
+    return CellConfig()
+
+
+def _default_drivers(raw: dict) -> dict:
+    """A table without ``driver`` means the simulator (the built-in default)."""
+    axes = raw.get("axes")
+    if isinstance(axes, dict):
+        for v in axes.values():
+            if isinstance(v, dict):
+                v.setdefault("driver", "sim")
+    ifm = raw.get("interferometer")
+    if isinstance(ifm, dict):
+        ifm.setdefault("driver", "sim")
+    return raw
+
+
+def _path_of(msg: str) -> str:
+    # msgspec: "Expected `int`, got `str` - at `$.axes.X.port`" → "axes.X.port: Expected `int`, got `str`"
+    if " - at `$" in msg:
+        what, where = msg.rsplit(" - at `$", 1)
+        where = where.rstrip("`").lstrip(".")
+        where = where.replace("[", ".").replace("]", "").replace("'", "").replace('"', "")
+        return f"{where or '(top level)'}: {what}"
+    return msg
+
+
+def parse_config(raw: dict, source: str = "config") -> CellConfig:
+    try:
+        cfg = msgspec.convert(_default_drivers(raw), CellConfig, strict=False)
+    except msgspec.ValidationError as e:
+        raise ConfigError(f"{source}: {_path_of(str(e))}") from None
+    if not cfg.axes:
+        raise ConfigError(f"{source}: axes: at least one axis is needed")
+    for name in cfg.axes:
+        if not name or not name.replace("_", "").replace("-", "").isalnum():
+            raise ConfigError(f"{source}: axes.{name}: axis names are letters, digits, '_' or '-'")
+    sims = [a.index for a in cfg.axes.values() if isinstance(a, SimAxisConfig)]
+    if len(sims) != len(set(sims)):
+        raise ConfigError(f"{source}: axes: two simulated axes share the same index")
+    return cfg
+
+
+def load_config(path: str | Path | None) -> CellConfig:
+    """Read a cell config from TOML; ``None`` gives :func:`default_config`."""
+    if path is None:
+        return default_config()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such config file") from None
+    except OSError as e:
+        raise ConfigError(f"{p}: cannot read: {e.strerror}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{p}: not valid TOML: {e}") from None
+    return parse_config(raw, str(p))

@@ -1,0 +1,126 @@
+"""Build the cell's drivers from its configuration.
+
+Real drivers are imported only when a config names them, so the simulated cell needs
+none of their dependencies; the simulator objects are handed back too, so tests and
+demos can inject faults into the very instruments the daemon drives.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+
+from axiscal.daemon.clock import Clock, ScaledClock, WallClock
+from axiscal.daemon.config import (
+    AcsAxisConfig,
+    AttocubeConfig,
+    CellConfig,
+    SimAxisConfig,
+    SimInterferometerConfig,
+    SiosConfig,
+)
+from axiscal.daemon.sim.axis import SimAxis
+from axiscal.daemon.sim.environment import SimEnvironment
+from axiscal.daemon.sim.interferometer import SimInterferometer
+
+from .base import DriverError, Interferometer, MotionController
+from .sim import SimInterferometerDriver, SimMotionController
+
+__all__ = ["Cell", "build_cell", "DriverUnavailable"]
+
+
+class DriverUnavailable(DriverError):
+    """The configuration names a driver whose module cannot be loaded."""
+
+
+@dataclass
+class Cell:
+    config: CellConfig
+    clock: Clock
+    motion: dict[str, MotionController]
+    interferometer: Interferometer
+    environment: SimEnvironment | None = None
+    sim_axes: dict[str, SimAxis] = field(default_factory=dict)
+    sim_motion: dict[str, SimMotionController] = field(default_factory=dict)
+    sim_interferometer: SimInterferometer | None = None
+    sim_interferometer_driver: SimInterferometerDriver | None = None
+
+    @property
+    def simulated(self) -> bool:
+        return bool(self.sim_axes) or self.sim_interferometer is not None
+
+
+def _load(module: str, name: str, kind: str):
+    try:
+        mod = importlib.import_module(module)
+        return getattr(mod, name)
+    except (ImportError, AttributeError) as e:
+        raise DriverUnavailable(f"the '{kind}' driver is not available ({module}.{name}: {e})") from None
+
+
+def build_cell(config: CellConfig, clock: Clock | None = None) -> Cell:
+    """Drivers for every configured instrument; nothing is connected yet."""
+    if clock is None:
+        clock = ScaledClock(config.time_scale) if config.simulated else WallClock()
+    sim = config.simulator
+    env: SimEnvironment | None = None
+    if config.simulated:
+        env = SimEnvironment(clock, sim.seed, sim.environment)
+    cell = Cell(config=config, clock=clock, motion={}, interferometer=None, environment=env)  # type: ignore[arg-type]
+    start = clock.now()
+    faults = sim.faults
+
+    for name, ax in config.axes.items():
+        if isinstance(ax, SimAxisConfig):
+            model = ax.model or sim.axis
+            if ax.in_position_window_mm is not None:
+                import msgspec
+
+                model = msgspec.structs.replace(model, in_position_window_mm=ax.in_position_window_mm)
+            axis = SimAxis(model, clock, seed=sim.seed, index=ax.index, environment=env)
+            drv = SimMotionController(axis, clock, name=name)
+            if faults.drive_fault_after_s is not None:
+                axis.inject_drive_fault(at=start + faults.drive_fault_after_s)
+            if faults.motion_connection_drop_after_s is not None:
+                drv.drop_connection(at=start + faults.motion_connection_drop_after_s)
+            if faults.motion_hang_after_s is not None:
+                drv.hang(at=start + faults.motion_hang_after_s)
+            cell.sim_axes[name] = axis
+            cell.sim_motion[name] = drv
+            cell.motion[name] = drv
+        elif isinstance(ax, AcsAxisConfig):
+            cls = _load("axiscal.daemon.drivers.acs", "AcsMotionController", "acs")
+            cell.motion[name] = cls(ax.host, ax.port, ax.axis, ax.timeout_s)
+        else:  # pragma: no cover - the config union is closed
+            raise DriverUnavailable(f"axis {name}: unknown driver {type(ax).__name__}")
+
+    ic = config.interferometer
+    if isinstance(ic, SimInterferometerConfig):
+        if not cell.sim_axes:
+            raise DriverUnavailable("the simulated interferometer needs a simulated axis to look at")
+        axis = next(iter(cell.sim_axes.values()))
+        ifm = SimInterferometer(
+            axis, env, clock, seed=sim.seed, sample_rate_hz=ic.sample_rate_hz,
+            abbe_vertical_mm=ic.abbe_vertical_mm, abbe_horizontal_mm=ic.abbe_horizontal_mm,
+            pitch_baseline_mm=ic.pitch_baseline_mm, yaw_baseline_mm=ic.yaw_baseline_mm,
+            noise_nm=ic.noise_nm, beam_sign=ic.beam_sign,
+        )
+        drv = SimInterferometerDriver(ifm, clock, batch_size=ic.batch_size, max_real_rate_hz=ic.max_real_rate_hz)
+        if faults.beam_interruption_after_s is not None:
+            ifm.interrupt_beam(faults.beam_interruption_s, at=start + faults.beam_interruption_after_s)
+        if faults.spike_after_s is not None:
+            ifm.inject_spike(faults.spike_mm, at=start + faults.spike_after_s)
+        if faults.ifm_connection_drop_after_s is not None:
+            drv.drop_connection(at=start + faults.ifm_connection_drop_after_s)
+        if faults.ifm_hang_after_s is not None:
+            drv.hang(at=start + faults.ifm_hang_after_s)
+        cell.sim_interferometer = ifm
+        cell.sim_interferometer_driver = drv
+        cell.interferometer = drv
+    elif isinstance(ic, AttocubeConfig):
+        cls = _load("axiscal.daemon.drivers.attocube", "AttocubeInterferometer", "attocube")
+        cell.interferometer = cls(ic.host, ic.port)
+    elif isinstance(ic, SiosConfig):
+        cls = _load("axiscal.daemon.drivers.sios", "SiosInterferometer", "sios")
+        cell.interferometer = cls(ic.library_path, connection=ic.connection, address=ic.address)
+    return cell

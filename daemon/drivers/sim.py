@@ -1,0 +1,325 @@
+"""``sim`` backends: the driver interfaces on top of the in-process simulator.
+
+They behave like the real drivers towards the daemon — asynchronous, clock-driven,
+raising :class:`ConnectionLost`, :class:`DeviceTimeout` and :class:`MotionFault` — and
+carry the fault switches the daemon's tests need: a dropped connection, a device that
+stops answering, a drive fault in the middle of a move.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import AsyncIterator
+
+import numpy as np
+
+from axiscal.daemon.clock import Clock
+from axiscal.daemon.sim.axis import SimAxis
+from axiscal.daemon.sim.errors import SimCommandError
+from axiscal.daemon.sim.interferometer import SimInterferometer
+from axiscal.schemas import DeviceIdentity, EnvReading, SampleBatch
+
+from .base import AxisSnapshot, ConnectionLost, DeviceTimeout, DriverError, ErrorMap, Fault, MotionFault, MotionParams
+
+__all__ = ["SimMotionController", "SimInterferometerDriver", "resample_error_map"]
+
+_BLOCKING = Fault.DRIVE_ALARM | Fault.CRITICAL_POSITION_ERROR | Fault.POSITION_ERROR | Fault.LEFT_LIMIT | Fault.RIGHT_LIMIT
+
+
+class _Faultable:
+    """Connection state shared by both sim drivers: connected, dropped, hung."""
+
+    _name = "device"
+
+    def __init__(self) -> None:
+        self._connected = False
+        self._dropped = False
+        self._hung = False
+        self._drop_at = math.inf
+        self._hang_at = math.inf
+
+    def drop_connection(self, at: float | None = None) -> None:
+        """From now (or simulated time ``at``) every call raises ConnectionLost, as if the cable was pulled."""
+        if at is None:
+            self._dropped = True
+        else:
+            self._drop_at = float(at)
+
+    def hang(self, hung: bool = True, at: float | None = None) -> None:
+        """From now (or ``at``) every call blocks until :meth:`restore`: the caller's timeout has to fire."""
+        if at is None:
+            self._hung = hung
+        else:
+            self._hang_at = float(at)
+
+    def restore(self) -> None:
+        self._dropped = False
+        self._hung = False
+        self._drop_at = math.inf
+        self._hang_at = math.inf
+
+    async def _gate(self) -> None:
+        now = self.clock.now()
+        if now >= self._drop_at:
+            self._dropped, self._drop_at = True, math.inf
+        if now >= self._hang_at:
+            self._hung, self._hang_at = True, math.inf
+        if self._dropped:
+            self._connected = False
+            raise ConnectionLost(f"connection to the simulated {self._name} was lost")
+        if self._hung:
+            while self._hung:
+                await asyncio.sleep(0.05)
+            if self._dropped:
+                raise ConnectionLost(f"connection to the simulated {self._name} was lost")
+        if not self._connected:
+            raise ConnectionLost(f"the simulated {self._name} is not connected (call connect first)")
+
+
+def resample_error_map(table: ErrorMap) -> tuple[float, float, list[float]]:
+    """(base, step, corrections) on an equidistant grid, as ACS ``ERRORMAP1D`` needs."""
+    pos = np.asarray(table.positions_mm, dtype=np.float64)
+    cor = np.asarray(table.corrections_mm, dtype=np.float64)
+    if pos.size != cor.size or pos.size < 2:
+        raise DriverError("an error map needs at least two positions with one correction each")
+    order = np.argsort(pos)
+    pos, cor = pos[order], cor[order]
+    steps = np.diff(pos)
+    if np.any(steps <= 0):
+        raise DriverError("error map positions must be distinct")
+    if np.allclose(steps, steps[0], rtol=1e-9, atol=1e-9):
+        return float(pos[0]), float(steps[0]), cor.tolist()
+    n = max(2, int(math.ceil((pos[-1] - pos[0]) / steps.min())) + 1)
+    grid = np.linspace(pos[0], pos[-1], n)
+    return float(pos[0]), float(grid[1] - grid[0]), np.interp(grid, pos, cor).tolist()
+
+
+class SimMotionController(_Faultable):
+    """One simulated axis as a :class:`~axiscal.daemon.drivers.base.MotionController`."""
+
+    _name = "motion controller"
+
+    def __init__(self, axis: SimAxis, clock: Clock | None = None, name: str = "X", poll_s: float = 0.005):
+        super().__init__()
+        self.axis = axis
+        self.clock = clock or axis.clock
+        self.name = name
+        self.poll_s = poll_s
+
+    # ------------------------------------------------------------------ fault injection
+    def inject_drive_fault(self, after_s: float = 0.0) -> None:
+        """A drive alarm ``after_s`` simulated seconds from now (mid-move if a move is running)."""
+        self.axis.inject_drive_fault(after_s=after_s)
+
+    # ------------------------------------------------------------------ interface
+    async def connect(self) -> None:
+        if self._dropped:
+            raise ConnectionLost("the simulated motion controller does not answer")
+        self._connected = True
+
+    async def close(self) -> None:
+        self._connected = False
+
+    async def identity(self) -> DeviceIdentity:
+        await self._gate()
+        return DeviceIdentity(role="motion", driver="sim", model="ACS SPiiPlus CMhp (simulated)", serial=f"SIM-ACS-{self.axis.seed}",
+                              firmware="sim-1", address=f"axis {self.axis.index}")
+
+    def _call(self, fn, *args):
+        try:
+            return fn(*args)
+        except SimCommandError as e:
+            faults = self.axis.faults()
+            if faults:
+                raise MotionFault(f"axis {self.name}: {e.message}", faults) from None
+            raise DriverError(f"axis {self.name}: {e.message} (error {e.code})") from None
+
+    async def enable(self) -> None:
+        await self._gate()
+        self._call(self.axis.enable)
+
+    async def disable(self) -> None:
+        await self._gate()
+        self._call(self.axis.disable)
+
+    async def home(self, timeout_s: float = 120.0) -> None:
+        await self._gate()
+        self._call(self.axis.home)
+        deadline = self.clock.now() + timeout_s
+        while True:
+            await self._gate()
+            if self.axis.homed:
+                return
+            f = self.axis.faults()
+            if f & _BLOCKING or not self.axis.enabled():
+                raise MotionFault(f"axis {self.name}: homing failed ({', '.join(f.names()) or 'motor disabled'})", f)
+            if self.clock.now() >= deadline:
+                raise DeviceTimeout(f"axis {self.name}: homing did not finish within {timeout_s:g} s")
+            await self.clock.sleep(self._sleep_for(deadline))
+
+    async def set_motion(self, params: MotionParams) -> None:
+        await self._gate()
+        self._call(self.axis.set_velocity, params.velocity_mm_s)
+        self._call(self.axis.set_acceleration, params.acceleration_mm_s2)
+        self._call(self.axis.set_deceleration, params.deceleration_mm_s2)
+        self._call(self.axis.set_jerk, params.jerk_mm_s3)
+
+    async def soft_limits(self) -> tuple[float, float]:
+        await self._gate()
+        return self.axis.soft_limits
+
+    async def move_absolute(self, position_mm: float) -> None:
+        await self._gate()
+        self._call(self.axis.move_to, position_mm)
+
+    def _sleep_for(self, deadline: float) -> float:
+        """Sleep until the next thing can change, but wake at least every ~20 ms of real time."""
+        now = self.clock.now()
+        nxt = self.axis.next_change_s()
+        cap = 0.02 * getattr(self.clock, "scale", 1.0)
+        if not math.isfinite(cap):
+            cap = 1.0
+        dt = min(nxt if math.isfinite(nxt) else cap, cap, max(0.0, deadline - now))
+        return max(dt, 1e-6)
+
+    async def wait_in_position(self, timeout_s: float) -> AxisSnapshot:
+        deadline = self.clock.now() + timeout_s
+        while True:
+            snap = await self.state()
+            if snap.faults & _BLOCKING:
+                raise MotionFault(f"axis {self.name}: {', '.join(snap.faults.names())} during the move", snap.faults)
+            if not snap.enabled:
+                raise MotionFault(f"axis {self.name}: motor disabled during the move", snap.faults)
+            if snap.in_position:
+                return snap
+            if self.clock.now() >= deadline:
+                raise DeviceTimeout(f"axis {self.name}: not in position within {timeout_s:g} s (at {snap.position_mm:.4f} mm)")
+            await self.clock.sleep(self._sleep_for(deadline))
+
+    async def state(self) -> AxisSnapshot:
+        await self._gate()
+        a = self.axis
+        return AxisSnapshot(
+            position_mm=a.feedback_mm(),
+            velocity_mm_s=a.velocity_mm_s(),
+            status=a.status(),
+            faults=a.faults(),
+            homed=a.homed,
+            reference_mm=a.reference_mm(),
+        )
+
+    async def halt(self) -> None:
+        await self._gate()
+        self._call(self.axis.halt)
+
+    async def kill(self) -> None:
+        await self._gate()
+        self._call(self.axis.kill)
+
+    async def clear_faults(self) -> None:
+        await self._gate()
+        self._call(self.axis.clear_faults)
+
+    async def upload_error_map(self, table: ErrorMap) -> None:
+        await self._gate()
+        base, step, corr = resample_error_map(table)
+        self._call(self.axis.set_error_map, base, step, corr)
+
+    async def set_error_map(self, enabled: bool) -> None:
+        await self._gate()
+        self._call(self.axis.set_error_map_enabled, enabled)
+
+
+class SimInterferometerDriver(_Faultable):
+    """The simulated triple-beam interferometer as an :class:`~axiscal.daemon.drivers.base.Interferometer`.
+
+    At a high time scale the instrument's 10 kHz would be millions of samples per real
+    second; the stream then carries every ``decimation``-th grid sample so at most
+    ``max_real_rate_hz`` samples per real second flow (``sample_rate_hz`` reports the
+    effective rate; ``first_index`` is the instrument's grid index).
+    """
+
+    _name = "interferometer"
+
+    def __init__(self, ifm: SimInterferometer, clock: Clock | None = None, batch_size: int = 100, max_real_rate_hz: float = 10_000.0):
+        super().__init__()
+        self.ifm = ifm
+        self.clock = clock or ifm.clock
+        self.batch_size = int(batch_size)
+        scale = getattr(self.clock, "scale", 1.0)
+        if not math.isfinite(scale):
+            scale = 1.0
+        self.decimation = max(1, int(math.ceil(ifm.sample_rate_hz * scale / max_real_rate_hz)))
+        self.sample_rate_hz = ifm.sample_rate_hz / self.decimation
+        self._seq = 0
+
+    def interrupt_beam(self, duration_s: float) -> None:
+        self.ifm.interrupt_beam(duration_s)
+
+    def inject_spike(self, magnitude_mm: float = 0.005, duration_s: float = 0.002) -> None:
+        self.ifm.inject_spike(magnitude_mm, duration_s)
+
+    async def connect(self) -> None:
+        if self._dropped:
+            raise ConnectionLost("the simulated interferometer does not answer")
+        self._connected = True
+
+    async def close(self) -> None:
+        self._connected = False
+
+    async def identity(self) -> DeviceIdentity:
+        await self._gate()
+        return self.ifm.identity
+
+    async def zero(self) -> None:
+        await self._gate()
+        self.ifm.zero()
+
+    def _batch(self, k: np.ndarray) -> SampleBatch:
+        b = self.ifm.samples_k(k)
+        self._seq += 1
+        return SampleBatch(
+            seq=self._seq,
+            first_index=int(k[0]) if k.size else 0,
+            t=b.t.tolist(),
+            ch1_mm=b.ch1.tolist(),
+            ch2_mm=b.ch2.tolist(),
+            ch3_mm=b.ch3.tolist(),
+            status=b.status.tolist(),
+        )
+
+    async def _wait_until(self, t: float) -> None:
+        while True:
+            await self._gate()
+            now = self.clock.now()
+            if now >= t:
+                return
+            await self.clock.sleep(t - now)
+
+    def _next_k(self, t: float) -> int:
+        d = self.decimation
+        k = self.ifm.index_at(t)
+        return -(-k // d) * d
+
+    async def samples(self) -> AsyncIterator[SampleBatch]:
+        await self._gate()
+        d = self.decimation
+        k = self._next_k(self.clock.now())
+        while self._connected:
+            ks = k + d * np.arange(self.batch_size, dtype=np.int64)
+            await self._wait_until(float(self.ifm.time_of(ks[-1])))
+            yield self._batch(ks)
+            k = int(ks[-1]) + d
+
+    async def read(self, n: int = 1) -> SampleBatch:
+        await self._gate()
+        d = self.decimation
+        k0 = self._next_k(self.clock.now())
+        ks = k0 + d * np.arange(max(1, int(n)), dtype=np.int64)
+        await self._wait_until(float(self.ifm.time_of(ks[-1])))
+        return self._batch(ks)
+
+    async def environment(self) -> EnvReading:
+        await self._gate()
+        return self.ifm.environment_reading()

@@ -1,0 +1,109 @@
+"""The air and the machine around the axis: slowly drifting, as in a workshop without air-conditioning.
+
+Values are smooth functions of time (sums of slow sinusoids with seed-derived phases)
+plus sensor noise hashed from the second, so any instant can be evaluated again and
+gives the same reading. Defaults follow the seed's appendix B: about 21.13–21.16 °C
+and 986 hPa.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+
+from axiscal.daemon.clock import Clock, WallClock
+from axiscal.schemas import EnvReading
+
+from . import noise
+
+
+class EnvironmentModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    air_temp_c: float = 21.14
+    air_temp_swing_c: float = 0.03  # amplitude of the slow drift
+    air_temp_period_s: float = 5400.0
+    air_sensors: int = 1
+    material_temp_c: float = 21.02
+    material_temp_swing_c: float = 0.02
+    material_sensors: int = 1
+    pressure_pa: float = 98608.0
+    pressure_swing_pa: float = 6.0
+    pressure_period_s: float = 7200.0
+    humidity_pct: float = 42.0
+    humidity_swing_pct: float = 1.5
+    sensor_noise_c: float = 0.002
+    vacuum_wavelength_nm: float = 632.991
+
+
+def refractive_index(temp_c, pressure_pa, humidity_pct) -> np.ndarray:
+    """Air refractive index (Edlén 1966 with the Birch–Downs water-vapour term)."""
+    t = np.asarray(temp_c, dtype=np.float64)
+    p = np.asarray(pressure_pa, dtype=np.float64)
+    ns = 8342.54 + 2406147 / (130 - 1 / 0.6330**2) + 15998 / (38.9 - 1 / 0.6330**2)  # (n_s − 1)·1e8 at 15 °C
+    n_tp = ns * 1e-8 * p * (1 + p * (0.601 - 0.00972 * t) * 1e-8) / (96095.43 * (1 + 0.003661 * t))
+    # water vapour partial pressure from relative humidity (Magnus)
+    pv = np.asarray(humidity_pct) / 100.0 * 611.2 * np.exp(17.62 * t / (243.12 + t))
+    n_w = -pv * (3.7345 - 0.0401 / 0.6330**2) * 1e-10
+    return 1.0 + n_tp + n_w
+
+
+class SimEnvironment:
+    """Air temperature(s), pressure, humidity, wavelength and material temperature(s) over time."""
+
+    def __init__(self, clock: Clock | None = None, seed: int = 0, model: EnvironmentModel | None = None):
+        self.clock = clock or WallClock()
+        self.seed = int(seed)
+        self.model = model or EnvironmentModel()
+        rng = np.random.default_rng([self.seed, 7])
+        self._phase = rng.uniform(0, 2 * math.pi, 8)
+        self._t0 = self.clock.now()
+
+    def _slow(self, t, k: int, period: float) -> np.ndarray:
+        ph = self._phase
+        x = 2 * np.pi * (np.asarray(t) - self._t0) / period
+        return 0.8 * np.sin(x + ph[k]) + 0.2 * np.sin(2.7 * x + ph[k + 1])
+
+    def air_temp_c(self, t=None, sensor: int = 0) -> np.ndarray:
+        m = self.model
+        t = np.atleast_1d(self.clock.now() if t is None else np.asarray(t, dtype=np.float64))
+        return m.air_temp_c + 0.004 * sensor + m.air_temp_swing_c * self._slow(t, 0, m.air_temp_period_s)
+
+    def material_temp_c(self, t=None, sensor: int = 0) -> np.ndarray:
+        """Material follows the air with a lag (a quarter period) and a smaller swing."""
+        m = self.model
+        t = np.atleast_1d(self.clock.now() if t is None else np.asarray(t, dtype=np.float64))
+        lag = m.air_temp_period_s / 4
+        return m.material_temp_c + 0.003 * sensor + m.material_temp_swing_c * self._slow(t - lag, 0, m.air_temp_period_s)
+
+    def pressure_pa(self, t=None) -> np.ndarray:
+        m = self.model
+        t = np.atleast_1d(self.clock.now() if t is None else np.asarray(t, dtype=np.float64))
+        return m.pressure_pa + m.pressure_swing_pa * self._slow(t, 2, m.pressure_period_s)
+
+    def humidity_pct(self, t=None) -> np.ndarray:
+        m = self.model
+        t = np.atleast_1d(self.clock.now() if t is None else np.asarray(t, dtype=np.float64))
+        return m.humidity_pct + m.humidity_swing_pct * self._slow(t, 4, 2.3 * m.air_temp_period_s)
+
+    def wavelength_nm(self, t=None) -> np.ndarray:
+        t = np.atleast_1d(self.clock.now() if t is None else np.asarray(t, dtype=np.float64))
+        n = refractive_index(self.air_temp_c(t), self.pressure_pa(t), self.humidity_pct(t))
+        return self.model.vacuum_wavelength_nm / n
+
+    def reading(self, t: float | None = None) -> EnvReading:
+        """What the weather station reports at ``t``: the true values plus sensor noise of that second."""
+        m = self.model
+        t = float(self.clock.now() if t is None else t)
+        sec = int(math.floor(t))
+        s = self.seed
+
+        def nz(stream: int, k: int, sigma: float) -> float:
+            return sigma * noise.normal1(s, stream, sec * 16 + k)
+
+        air = [round(float(self.air_temp_c(t, i)[0]) + nz(noise.STREAM_ENV_AIR, i, m.sensor_noise_c), 4) for i in range(m.air_sensors)]
+        mat = [round(float(self.material_temp_c(t, i)[0]) + nz(noise.STREAM_ENV_MATERIAL, i, m.sensor_noise_c), 4) for i in range(m.material_sensors)]
+        p = float(self.pressure_pa(t)[0]) + nz(noise.STREAM_ENV_PRESSURE, 0, 0.5)
+        h = float(self.humidity_pct(t)[0]) + nz(noise.STREAM_ENV_HUMIDITY, 0, 0.1)
+        wl = float(self.wavelength_nm(t)[0])
+        return EnvReading(time=t, air_temp_c=air, pressure_pa=round(p, 1), humidity_pct=round(h, 2), wavelength_nm=round(wl, 6), material_temp_c=mat)

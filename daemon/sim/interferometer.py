@@ -1,0 +1,171 @@
+"""A triple-beam laser interferometer (SIOS SP 2000 TR style) looking at a simulated axis.
+
+Channel 2 runs on the metrology line; channels 1 and 3 are offset by the pitch and
+yaw baselines, so (ch1 − ch2)/baseline is the pitch and (ch3 − ch2)/baseline the yaw.
+The metrology line itself sits ``abbe_vertical_mm``/``abbe_horizontal_mm`` away from the
+axis' functional point, so pitch and yaw add Abbe errors to every channel, each by a
+different amount.
+
+Samples live on a fixed grid ``t_k = k / sample_rate_hz`` (absolute time); the value
+at index k depends only on the seed, k and the physical state at ``t_k``, so any block
+can be recomputed and two runs with the same seed agree exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from axiscal.daemon.clock import Clock, WallClock
+from axiscal.schemas import DeviceIdentity, EnvReading
+from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_OK
+
+from . import noise
+from .axis import SimAxis
+from .environment import SimEnvironment
+
+
+@dataclass(frozen=True, slots=True)
+class SampleBlock:
+    """Samples on the grid: index, time, three channels (mm) and the signal status word."""
+
+    k: np.ndarray
+    t: np.ndarray
+    ch1: np.ndarray
+    ch2: np.ndarray
+    ch3: np.ndarray
+    status: np.ndarray
+
+    def __iter__(self):
+        # unpack as (t, ch1, ch2, ch3, status)
+        return iter((self.t, self.ch1, self.ch2, self.ch3, self.status))
+
+    def __len__(self) -> int:
+        return int(self.k.size)
+
+
+@dataclass(frozen=True, slots=True)
+class _Window:
+    t0: float
+    t1: float
+    channels: tuple[int, ...]
+    magnitude_mm: float = 0.0
+
+
+class SimInterferometer:
+    """Three displacement channels (mm) at ``sample_rate_hz`` with a weather station."""
+
+    def __init__(
+        self,
+        axis: SimAxis,
+        environment: SimEnvironment | None = None,
+        clock: Clock | None = None,
+        seed: int = 0,
+        sample_rate_hz: float = 10_000.0,
+        abbe_vertical_mm: float = 25.0,
+        abbe_horizontal_mm: float = 12.0,
+        pitch_baseline_mm: float = 12.0,
+        yaw_baseline_mm: float = 12.0,
+        noise_nm: float = 3.0,
+        beam_sign: int = 1,
+        serial: str = "SIM-2000TR-0001",
+        model: str = "SIOS SP 2000 TR (simulated)",
+    ):
+        self.axis = axis
+        self.clock = clock or axis.clock
+        self.environment = environment or axis.environment
+        self.seed = int(seed)
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.abbe_vertical_mm = float(abbe_vertical_mm)
+        self.abbe_horizontal_mm = float(abbe_horizontal_mm)
+        self.pitch_baseline_mm = float(pitch_baseline_mm)
+        self.yaw_baseline_mm = float(yaw_baseline_mm)
+        self.noise_nm = float(noise_nm)
+        self.beam_sign = 1 if beam_sign >= 0 else -1
+        self.identity = DeviceIdentity(role="interferometer", driver="sim", model=model, serial=serial, firmware="sim-1")
+        self._zero = np.zeros(3)
+        self._interruptions: list[_Window] = []
+        self._spikes: list[_Window] = []
+
+    # ------------------------------------------------------------------ grid
+    def index_at(self, t: float) -> int:
+        """First sample index whose time is ≥ t."""
+        return int(math.ceil(round(t * self.sample_rate_hz, 6)))
+
+    def time_of(self, k) -> np.ndarray:
+        return np.asarray(k, dtype=np.float64) / self.sample_rate_hz
+
+    # ------------------------------------------------------------------ physics
+    def _raw(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c = self.axis.carriage(t)
+        pitch = c.pitch_urad * 1e-6
+        yaw = c.yaw_urad * 1e-6
+        line = c.position_mm + self.abbe_vertical_mm * pitch + self.abbe_horizontal_mm * yaw
+        return line + self.pitch_baseline_mm * pitch, line, line + self.yaw_baseline_mm * yaw
+
+    def true_channels(self, t) -> np.ndarray:
+        """Noise-free channel readings (mm) at ``t`` relative to the zero: for tests and diagnostics."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        raw = self._raw(t)
+        return np.stack([self.beam_sign * (raw[i] - self._zero[i]) for i in range(3)])
+
+    def zero(self) -> None:
+        """Set all channels to zero at the current position (noise-free: the instrument averages)."""
+        t = self.clock.now()
+        raw = self._raw(np.array([t]))
+        self._zero = np.array([float(r[0]) for r in raw])
+
+    def samples_k(self, k: np.ndarray) -> SampleBlock:
+        k = np.asarray(k, dtype=np.int64)
+        t = self.time_of(k)
+        raw = self._raw(t) if k.size else (np.empty(0),) * 3
+        chans = []
+        for i in range(3):
+            v = self.beam_sign * (raw[i] - self._zero[i])
+            v = v + self.noise_nm * 1e-6 * noise.normal(self.seed, noise.STREAM_IFM[i], k)
+            chans.append(v)
+        status = np.full(k.shape, SIGNAL_OK, dtype=np.int64)
+        for w in self._spikes:
+            sel = (t >= w.t0) & (t < w.t1)
+            if sel.any():
+                for ch in w.channels:
+                    chans[ch - 1] = np.where(sel, chans[ch - 1] + w.magnitude_mm, chans[ch - 1])
+        for w in self._interruptions:
+            sel = (t >= w.t0) & (t < w.t1)
+            if sel.any():
+                status = np.where(sel, status | SIGNAL_BEAM_LOST, status)
+                for ch in w.channels:
+                    chans[ch - 1] = np.where(sel, np.nan, chans[ch - 1])
+        return SampleBlock(k=k, t=t, ch1=chans[0], ch2=chans[1], ch3=chans[2], status=status)
+
+    def samples(self, t0: float, t1: float, step: int = 1) -> SampleBlock:
+        """Every sample (or every ``step``-th grid index) with time in [t0, t1)."""
+        k0 = self.index_at(t0)
+        k1 = self.index_at(t1)
+        if step > 1:
+            k0 = -(-k0 // step) * step
+        return self.samples_k(np.arange(k0, max(k0, k1), max(1, int(step)), dtype=np.int64))
+
+    def environment_reading(self, t: float | None = None) -> EnvReading:
+        return self.environment.reading(t)
+
+    # ------------------------------------------------------------------ fault injection
+    def interrupt_beam(self, duration_s: float, at: float | None = None, channels: tuple[int, ...] = (1, 2, 3)) -> None:
+        """Block the beam(s) from ``at`` (default now) for ``duration_s``: status BEAM_LOST, readings NaN."""
+        t0 = self.clock.now() if at is None else float(at)
+        self._interruptions.append(_Window(t0, t0 + float(duration_s), tuple(channels)))
+
+    def inject_spike(self, magnitude_mm: float = 0.005, duration_s: float = 0.002, at: float | None = None, channels: tuple[int, ...] = (2,)) -> None:
+        """A short disturbance the status word does not flag (vibration, air turbulence)."""
+        t0 = self.clock.now() if at is None else float(at)
+        self._spikes.append(_Window(t0, t0 + float(duration_s), tuple(channels), float(magnitude_mm)))
+
+    def clear_faults(self) -> None:
+        self._interruptions.clear()
+        self._spikes.clear()
+
+    def beam_ok(self, t: float | None = None) -> bool:
+        t = self.clock.now() if t is None else t
+        return not any(w.t0 <= t < w.t1 for w in self._interruptions)
