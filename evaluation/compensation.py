@@ -106,8 +106,10 @@ def resample_equidistant(positions_mm: np.ndarray, values: np.ndarray, step_mm: 
                          ) -> tuple[float, float, np.ndarray]:
     """(base, step, values at base + k·step) by linear interpolation over the measured span.
 
-    The default step keeps the number of points (span / (n − 1)); the grid never leaves
-    the measured span, so nothing is extrapolated.
+    The default step is the smallest spacing of the table rounded so the grid ends on the
+    last target (an equidistant table passes through unchanged) — the same rule as the
+    ACS driver's resampler, so no feature is lost. The grid never leaves the measured
+    span, so nothing is extrapolated.
     """
     p = np.asarray(positions_mm, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
@@ -116,7 +118,14 @@ def resample_equidistant(positions_mm: np.ndarray, values: np.ndarray, step_mm: 
     if p.size < 2:
         raise InputError("a compensation table needs at least two positions")
     span = float(p[-1] - p[0])
-    step = span / (p.size - 1) if step_mm is None else float(step_mm)
+    gaps = np.diff(p)
+    if gaps.min() <= 0:
+        raise InputError("compensation positions must be distinct")
+    if step_mm is None:
+        count = int(np.ceil(span / gaps.min() - 1e-9)) + 1
+        step = span / (count - 1)
+    else:
+        step = float(step_mm)
     if step <= 0:
         raise InputError(f"compensation step must be positive, got {step}")
     count = int(np.floor(span / step + 1e-9)) + 1
@@ -142,9 +151,9 @@ def acs_program(table: CompensationTable, *, axis: int = 0, zone: int = 0, step_
     ]
     lines += [f"{array}({k}) = {val:.7f}" for k, val in enumerate(values)]
     lines += [
-        f"ERRORMAPOFF {axis}, {zone}",
+        f"ERRORMAPOFF {axis}",
         f"ERRORMAP1D {axis}, {zone}, {base:.6f}, {step:.6f}, {array}",
-        f"ERRORMAPON {axis}, {zone}",
+        f"ERRORMAPON {axis}",
         "STOP",
     ]
     return "\n".join(lines) + "\n"

@@ -249,9 +249,13 @@ def _to_float(raw: np.ndarray, name: str, t: _RawTable, *, required: bool) -> np
         bad = ~np.isfinite(values)
         if bad.any():
             i = int(np.argmax(bad))
-            what = "empty" if np.isnan(values[i]) and _is_blank(raw[i]) else f"{values[i]!r} is not a finite number"
+            what = "empty" if np.isnan(values[i]) and _is_blank(raw[i]) else _not_finite(float(values[i]))
             raise InputError(f"{t.where(i)}, column '{name}': {what}", source=t.source)
     return values
+
+
+def _not_finite(x: float) -> str:
+    return "NaN (not a number)" if math.isnan(x) else f"{x} is not a finite number"
 
 
 def _is_blank(cell: Any) -> bool:
@@ -353,7 +357,7 @@ def make_points(
         bad = ~np.isfinite(values)
         if bad.any():
             i = int(np.argmax(bad))
-            raise InputError(f"{where(i)}, column '{name}': {values[i]!r} is not a finite number", source=source)
+            raise InputError(f"{where(i)}, column '{name}': {_not_finite(float(values[i]))}", source=source)
     order = np.lexsort((up_a, run_a, target))
     same = (
         (np.diff(target[order]) == 0) & (np.diff(run_a[order]) == 0) & (np.diff(up_a[order].astype(np.int8)) == 0)

@@ -1,0 +1,82 @@
+"""``axiscal analyze PATH [--json] [--out DIR]``: ISO 230-2 / VDI 3441 figures of a test.
+
+Imports stay inside the command so ``axiscal --help`` and a 10 × 5 table stay fast
+(polars is imported only for big or Parquet files and for legacy exports).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+
+class BadInput(click.ClickException):
+    """One line on stderr, exit status 2 (the CLI's rule for a user's mistake)."""
+
+    exit_code = 2
+
+
+@click.command()
+@click.argument("path", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (metrics in µm, positions, ...) to stdout.")
+@click.option("--out", "out", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Write results.json, data.json and the compensation files into DIR.")
+@click.option("--legacy/--points", "legacy", default=None,
+              help="Read PATH as a legacy time-series export / as a points table (default: detect).")
+@click.option("--reference-temp", type=float, default=20.0, show_default=True,
+              help="Reference temperature (°C) for the environment offset and the material correction.")
+@click.option("--expansion", "expansion", type=float, default=None, metavar="PPM_PER_K",
+              help="Correct to the reference temperature with this expansion coefficient (needs material_temp_c).")
+@click.option("--datum", type=float, default=0.0, show_default=True, help="Where the interferometer was zeroed (mm).")
+@click.option("--pitch-baseline", type=float, default=None, metavar="MM", help="Baseline ch1–ch2 for pitch (mm).")
+@click.option("--yaw-baseline", type=float, default=None, metavar="MM", help="Baseline ch3–ch2 for yaw (mm).")
+@click.option("--directional", is_flag=True, help="Also write separate up/down correction tables and a backlash value.")
+@click.option("--zero-at", type=float, default=None, metavar="MM", help="Shift the corrections to zero at this target.")
+@click.option("--acs-axis", type=int, default=0, show_default=True, help="Axis number in the ACS error-map program.")
+def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, reference_temp: float,
+            expansion: float | None, datum: float, pitch_baseline: float | None, yaw_baseline: float | None,
+            directional: bool, zero_at: float | None, acs_axis: int) -> None:
+    """Evaluate the points table (CSV or Parquet) or legacy time-series export at PATH.
+
+    A points table has one row per captured approach: target_mm, run, direction
+    (up/down, +/-, forward/backward) and actual_mm or deviation_um.
+    """
+    from axiscal.evaluation.analysis import AnalysisOptions, analyze as run_analysis, load_input
+    from axiscal.evaluation.errors import InputError
+
+    for name, value in (("--pitch-baseline", pitch_baseline), ("--yaw-baseline", yaw_baseline)):
+        if value is not None and not value > 0:
+            raise BadInput(f"{name} must be positive, got {value}")
+    opts = AnalysisOptions(reference_c=reference_temp, expansion_ppm_per_k=expansion, datum_mm=datum,
+                           pitch_baseline_mm=pitch_baseline, yaw_baseline_mm=yaw_baseline,
+                           directional_compensation=directional, zero_at_mm=zero_at)
+    try:
+        points, imported = load_input(path, legacy=legacy)
+        result = run_analysis(points, opts, legacy=imported)
+    except InputError as exc:
+        raise BadInput(str(exc)) from None
+    except OSError as exc:
+        raise BadInput(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+    if out is not None:
+        from axiscal.evaluation.outputs import write_outputs
+
+        try:
+            written = write_outputs(result, out, acs_axis=acs_axis)
+        except OSError as exc:
+            raise BadInput(f"{out}: cannot write ({exc.strerror or exc})") from None
+        if not as_json:
+            for p in written:
+                click.echo(f"wrote {p}", err=True)
+
+    if as_json:
+        from axiscal.evaluation.outputs import encode_json, summary_document
+
+        sys.stdout.buffer.write(encode_json(summary_document(result)) + b"\n")
+        sys.stdout.flush()
+        return
+    from axiscal.evaluation.report_text import render_text
+
+    click.echo(render_text(result))

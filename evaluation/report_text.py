@@ -1,0 +1,72 @@
+"""Plain-text rendering of an analysis for a terminal (``axiscal analyze`` without --json).
+
+Plain text rather than a table library: it prints in a pipe, a log and a CI transcript
+alike, and costs no import time.
+"""
+
+from __future__ import annotations
+
+from .analysis import Analysis
+
+_LABELS = {
+    "A": "Accuracy A", "A_up": "Accuracy A↑", "A_down": "Accuracy A↓",
+    "E": "Systematic deviation E", "E_up": "Systematic deviation E↑", "E_down": "Systematic deviation E↓",
+    "M": "Mean bidirectional deviation M",
+    "R": "Repeatability R", "R_up": "Repeatability R↑", "R_down": "Repeatability R↓",
+    "B": "Reversal value B", "B_mean": "Mean reversal B̄",
+}
+
+
+def render_text(a: Analysis) -> str:
+    iso = a.iso
+    kind = "bidirectional" if iso.bidirectional else f"unidirectional ({iso.directions[0]})"
+    lines = [
+        f"{a.source or 'points'}: {iso.n_points} points, {iso.positions.n_targets} targets, "
+        f"{len(iso.runs)} runs, {kind}",
+        "",
+        "ISO 230-2:2014                        µm",
+    ]
+    for key, value in iso.metrics.items():
+        lines.append(f"  {_LABELS[key]:<32}{value:>9.3f}")
+    lines += ["", "VDI/DGQ 3441                          µm"]
+    for key, value in a.vdi.metrics.items():
+        lines.append(f"  {key:<32}{value:>9.3f}")
+    if a.environment:
+        env = a.environment
+        lines += ["", "Environment"]
+        if "temperature_c_mean" in env:
+            lines.append(f"  temperature {env['temperature_c_min']:.3f} … {env['temperature_c_max']:.3f} °C, "
+                         f"ΔT {env['delta_t_c']:.3f} K, mean − {env['reference_c']:g} °C = "
+                         f"{env['offset_to_reference_c']:+.3f} K")
+        if "pressure_pa_mean" in env:
+            lines.append(f"  pressure {env['pressure_pa_min']:.1f} … {env['pressure_pa_max']:.1f} Pa")
+        if "material_temp_c_mean" in env:
+            lines.append(f"  material {env['material_temp_c_min']:.3f} … {env['material_temp_c_max']:.3f} °C")
+    if a.angles is not None and a.angles.metrics:
+        lines += ["", "Angles (span of the per-target means)"]
+        for key, value in a.angles.metrics.items():
+            lines.append(f"  {key.replace('_range_urad', ''):<32}{value:>9.2f} µrad")
+
+    pos = iso.positions
+    dirs = iso.directions
+    head = ["target mm"]
+    for d in dirs:
+        arrow = "↑" if d == "up" else "↓"
+        head += [f"x̄{arrow}", f"s{arrow}"]
+    if iso.bidirectional:
+        head += ["x̄", "B_i", "R_i"]
+    head.append("corr mm")
+    lines += ["", "Per position (µm)", "  " + "".join(f"{h:>10}" for h in head)]
+    for i in range(pos.n_targets):
+        row = [f"{pos['target_mm'][i]:>10.3f}"]
+        for d in dirs:
+            row += [f"{pos[f'mean_{d}_um'][i]:>10.3f}", f"{pos[f's_{d}_um'][i]:>10.3f}"]
+        if iso.bidirectional:
+            row += [f"{pos['mean_um'][i]:>10.3f}", f"{pos['B_um'][i]:>10.3f}", f"{pos['R_um'][i]:>10.3f}"]
+        row.append(f"{a.compensation.correction_mm[i]:>10.5f}")
+        lines.append("  " + "".join(row))
+    if a.legacy is not None:
+        lines += ["", f"Legacy import: {a.legacy.samples} samples, {a.legacy.dwells} dwells, "
+                      f"{len(a.legacy.ignored)} ignored"]
+        lines += [f"  ignored: {msg}" for msg in a.legacy.ignored[:10]]
+    return "\n".join(lines)
