@@ -82,16 +82,16 @@ class AxisModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     servo_jitter_um: float = 0.005
     encoder_noise_um: float = 0.002
     # geometric errors seen by the interferometer
-    scale_ppm: float = 45.0
+    scale_ppm: float = 90.0
     scale_expansion_ppm_per_k: float = 8.0
     reference_temp_c: float = 20.0
     periodic_amplitude_um: float = 1.0
     periodic_period_mm: float = 37.0
     periodic_phase_rad: float = 0.6
     bow_um: float = 1.5  # quadratic bow, peak at mid travel
-    backlash_um: float = 6.0  # lost motion at machine 0
-    backlash_slope_um_per_100mm: float = 3.0
-    repeatability_um: float = 0.8  # σ of the random offset per approach
+    backlash_um: float = 7.0  # lost motion at machine 0
+    backlash_slope_um_per_100mm: float = 0.5
+    repeatability_um: float = 0.7  # σ of the random offset per approach
     drift_um_per_hour: float = 0.6
     # angular errors (µrad)
     pitch_amplitude_urad: float = 15.0
