@@ -271,8 +271,9 @@ class AttocubeInterferometer:
 
     The three IDS axes are the three channels. ``timeout_s`` bounds every request (real
     seconds); ``sample_rate_hz`` is the polling target in clock time. Beam loss: a sample
-    whose displacement came with a non-zero error number is ``SIGNAL_INVALID``; if an axis's
-    contrast is then below ``min_contrast_permille`` it is also ``SIGNAL_BEAM_LOST``. The
+    whose displacement came with a non-zero error number is ``SIGNAL_INVALID``; if, at the
+    first such sample of a batch, an axis's contrast is below ``min_contrast_permille``, the
+    batch's bad samples are also ``SIGNAL_BEAM_LOST``. The
     IDS keeps such an error until it is reset; :meth:`zero` resets it (a new reference is
     needed after a beam break anyway), :meth:`clear_error` does it alone.
     """
@@ -365,6 +366,10 @@ class AttocubeInterferometer:
             )
         return result
 
+    async def request(self, method: str, *params: Any) -> list[Any]:
+        """Any vendor method by its full name; the ``result`` list (IdsError on a device error)."""
+        return await self._call(method, *params)
+
     async def _value(self, method: str, *params: Any) -> Any:
         result = await self._call(method, *params)
         return result[1] if len(result) > 1 else None
@@ -415,7 +420,7 @@ class AttocubeInterferometer:
         times: list[float] = []
         channels: tuple[list[float], list[float], list[float]] = ([], [], [])
         status: list[int] = []
-        warned = False
+        beam_lost: bool | None = None  # asked once per batch, at its first bad sample
         period = 1.0 / self.sample_rate_hz
         for _ in range(n):
             await self._wait_poll_slot(period)
@@ -428,12 +433,11 @@ class AttocubeInterferometer:
             for channel, pm in zip(channels, result[1:4]):
                 channel.append(float(pm) / PM_PER_MM)
             if _is_error_number(result[0]):
-                warned = True
-                status.append(SIGNAL_INVALID)
+                if beam_lost is None:
+                    beam_lost = await self._beam_lost()
+                status.append(SIGNAL_INVALID | (SIGNAL_BEAM_LOST if beam_lost else 0))
             else:
                 status.append(SIGNAL_OK)
-        if warned and await self._beam_lost():
-            status = [s | SIGNAL_BEAM_LOST if s else s for s in status]
         first = self._index
         self._index += n
         self._seq += 1

@@ -8,7 +8,8 @@ values...]``, positions in picometres. Method names are spelled out here on thei
 
 What is ours, not the vendor's: the error numbers in :data:`ERROR_TEXTS` (the real table is
 not public; clients should only ever ask ``errorNumberToString`` for the text), the
-timing of ``measurement starting``, and the ECU's refractive index (NIST shop-floor formula).
+timing of ``measurement starting``, and the ECU's refractive index (the simulated
+environment's Edlén formula, evaluated at the ECU's own readings).
 
 Device behaviour modelled: a displacement error (beam break, over-speed) is latched until
 ``resetError`` and reported as the error number of every ``getAxesDisplacement``; during
@@ -31,6 +32,8 @@ import numpy as np
 
 from axiscal.daemon.clock import Clock
 from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_INVALID, SIGNAL_OVERSPEED
+
+from .environment import refractive_index
 
 log = logging.getLogger(__name__)
 
@@ -97,11 +100,6 @@ class _DeviceError(Exception):
     def __init__(self, number: int):
         super().__init__(ERROR_TEXTS[number][1])
         self.number = number
-
-
-def _shop_floor_index(temp_c: float, pressure_pa: float, humidity_pct: float) -> float:
-    """NIST shop-floor approximation of the refractive index of air."""
-    return 1.0 + 7.86e-4 * (pressure_pa / 1000.0) / (273.0 + temp_c) - 1.5e-11 * humidity_pct * (temp_c**2 + 160.0)
 
 
 class IdsEmulator:
@@ -383,7 +381,7 @@ class IdsEmulator:
             ecu + "getPressureInHPa": lambda p: self._ecu_value(lambda r: r.pressure_pa / 100.0),
             ecu + "getHumidityInPercent": lambda p: self._ecu_value(lambda r: r.humidity_pct),
             ecu + "getRefractiveIndex": lambda p: self._ecu_value(
-                lambda r: _shop_floor_index(float(np.mean(r.air_temp_c)), r.pressure_pa, r.humidity_pct)),
+                lambda r: float(refractive_index(float(np.mean(r.air_temp_c)), r.pressure_pa, r.humidity_pct))),
         }
 
     def _start_measurement(self, params: list[Any]) -> list[Any]:
