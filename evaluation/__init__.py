@@ -1,1 +1,76 @@
+"""Pure evaluation engine: ISO 230-2:2014 / VDI 3441 figures, compensation, environment.
 
+Imports numpy only (polars/pyarrow lazily, for Parquet, big CSV and legacy files) and
+nothing of the bus or the drivers, so it runs offline, in the analysis worker and in
+``axiscal analyze`` alike. All deviations are in µm, positions in mm, angles in µrad.
+
+Public API
+==========
+
+Input (:mod:`.points`, :mod:`.legacy`)
+    ``load_points(path) -> Points`` — CSV or Parquet points table, validated.
+    ``as_points(data) -> Points`` — from a path, polars/pandas DataFrame, pyarrow Table,
+    dict of columns or list of row dicts. ``make_points(target_mm, run, up, deviation_um,
+    extra=None)`` from arrays. ``Points`` has ``target_mm, run, up (bool), deviation_um,
+    extra: dict[str, ndarray], source`` and ``actual_mm``, ``directions``, ``column(name)``.
+    ``read_legacy(path, options=None) -> LegacyImport`` (``.points``, ``.samples``,
+    ``.dwells``, ``.ignored``, ``.header``, ``.options``); ``infer_points(columns,
+    LegacyOptions(...))`` does the same from sample arrays (e.g. a samples store);
+    ``is_legacy_file(path)``.
+
+Figures
+    ``evaluate(points) -> IsoResult`` with ``.metrics: dict[str, float]`` (exactly the
+    keys of ``axiscal.schemas.METRIC_KEYS`` that apply), ``.positions: PositionTable``
+    (columns ``target_mm, n_up, n_down, mean_up_um, s_up_um, R_up_um,
+    mean_up_plus_2s_um, mean_up_minus_2s_um`` (same for down), ``mean_um, B_um, R_um``;
+    ``.records()`` gives JSON-ready rows), ``.directions``, ``.bidirectional``,
+    ``.n_points``, ``.runs``.
+    ``evaluate_vdi3441(iso) -> VdiResult`` (``.metrics`` P, Pa, Ps, Ps_mean, U, U_max).
+    ``correct_to_reference(points, expansion_ppm_per_k, reference_c=20, datum_mm=0)``.
+    ``evaluate_angles(points, pitch_baseline_mm, yaw_baseline_mm) -> AngleResult | None``.
+    ``summarize_environment(points.extra, reference_c=20) -> dict[str, float]``.
+
+Compensation (:mod:`.compensation`)
+    ``compensation_table(iso, directional=False, zero_at_mm=None) -> CompensationTable``
+    (``.to_csv()``, ``.to_json()``, ``.to_dict()``, ``.to_schema_dict()``);
+    ``acs_program(table, axis=0)``, ``siemens_eec(table)``, ``fanuc_pitch_error(table)``;
+    ``resample_equidistant(positions_mm, values, step_mm=None)``.
+
+Everything at once (:mod:`.analysis`, :mod:`.outputs`)
+    ``analyze(data, AnalysisOptions(...)) -> Analysis`` (points, iso, vdi, compensation,
+    environment, angles, options, raw_points, legacy); ``results_document(a)``,
+    ``data_document(a)``, ``summary_document(a)`` (the ``--json`` object) as plain dicts;
+    ``write_outputs(a, out_dir) -> list[Path]`` writes :data:`OUTPUT_FILES`.
+
+Errors
+    Every problem with the data is an ``InputError`` (a ``ValueError``) whose message is
+    one line naming the file, row/line and column.
+"""
+
+from .analysis import Analysis, AnalysisOptions, analyze, load_input
+from .angles import AngleResult, evaluate_angles
+from .compensation import (
+    CompensationTable,
+    acs_program,
+    compensation_table,
+    fanuc_pitch_error,
+    resample_equidistant,
+    siemens_eec,
+)
+from .environment import summarize_environment
+from .errors import InputError
+from .iso230_2 import IsoResult, PositionTable, evaluate
+from .legacy import LegacyImport, LegacyOptions, infer_points, is_legacy_file, read_legacy
+from .outputs import OUTPUT_FILES, data_document, results_document, summary_document, write_outputs
+from .points import Points, as_points, load_points, make_points
+from .thermal import correct_to_reference
+from .vdi3441 import VdiResult, evaluate_vdi3441
+
+__all__ = [
+    "OUTPUT_FILES", "AngleResult", "Analysis", "AnalysisOptions", "CompensationTable", "InputError", "IsoResult",
+    "LegacyImport", "LegacyOptions", "Points", "PositionTable", "VdiResult", "acs_program", "analyze", "as_points",
+    "compensation_table", "correct_to_reference", "data_document", "evaluate", "evaluate_angles", "evaluate_vdi3441",
+    "fanuc_pitch_error", "infer_points", "is_legacy_file", "load_input", "load_points", "make_points",
+    "read_legacy", "resample_equidistant", "results_document", "siemens_eec", "summarize_environment",
+    "summary_document", "write_outputs",
+]
