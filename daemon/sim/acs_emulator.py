@@ -36,7 +36,7 @@ from axiscal.daemon.drivers.acsplus import (
     format_number,
 )
 from axiscal.daemon.drivers.base import Fault, MotorStatus
-from axiscal.daemon.sim.errors import E_DISABLED, E_MAP, E_RANGE
+from axiscal.daemon.sim.errors import E_RANGE
 from axiscal.daemon.sim.errors import ERROR_TEXTS as SIM_ERROR_TEXTS
 
 FIRMWARE = "ACS Motion Control SPiiPlus (axiscal emulator) v3.13.00"

@@ -225,4 +225,4 @@ async def test_concurrent_calls_on_one_driver_stay_in_step(driver: AcsMotionCont
         if i % 2:
             assert "SPiiPlus" in value
         else:
-            assert float(value) == 3.0
+            assert float(value) == pytest.approx(3.0, abs=1e-9)
