@@ -86,3 +86,7 @@ def acs(host: str, port: int, axes: int, time_scale: float, seed: int) -> None:
 
     emulator = AcsEmulator(host=host, port=port, axes=axes, clock=ScaledClock(time_scale), seed=seed)
     serve_until_stopped(emulator, host, port, f"ACS SPiiPlus emulator ({axes} {'axes' if axes > 1 else 'axis'}, time x{time_scale:g}, seed {seed})")
+
+
+from .sim_ids import ids as _ids  # noqa: E402  (at the end: sim_ids imports serve_until_stopped from here)
+sim.add_command(_ids)

@@ -151,10 +151,7 @@ class IdsEmulator:
     # -- lifecycle ----------------------------------------------------------------------
 
     async def start(self) -> None:
-        try:
-            self._server = await asyncio.start_server(self._serve_client, self.host, self._port)
-        except OSError as exc:
-            raise OSError(exc.errno, f"cannot listen on {self.host}:{self._port}: {exc.strerror}") from None
+        self._server = await asyncio.start_server(self._serve_client, self.host, self._port)
         self._port = self._server.sockets[0].getsockname()[1]
         log.info("IDS emulator listening on %s:%d", self.host, self._port)
 

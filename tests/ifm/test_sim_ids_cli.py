@@ -1,0 +1,64 @@
+"""``axiscal sim ids`` as a user runs it: a subprocess that serves until SIGINT."""
+
+from __future__ import annotations
+
+import asyncio
+import signal
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from axiscal.daemon.drivers.attocube import AttocubeInterferometer
+
+CLI = [sys.executable, "-c", "from axiscal.clients.cli import main; main()", "sim", "ids"]
+
+
+def _wait_listening(proc: subprocess.Popen) -> str:
+    line = proc.stdout.readline()
+    assert "listening on" in line, line + proc.stderr.read()
+    return line
+
+
+async def test_serves_the_driver_and_sweeps_then_stops_on_ctrl_c(port):
+    proc = subprocess.Popen([*CLI, "--port", str(port), "--time-scale", "50", "--seed", "3", "--sweep-mm", "20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = await asyncio.to_thread(_wait_listening, proc)
+        assert f"127.0.0.1:{port}" in line and "seed 3" in line
+        drv = AttocubeInterferometer("127.0.0.1", port, timeout_s=5.0, sample_rate_hz=1000.0)
+        await drv.connect()  # WallClock here: the emulator's 2 s start delay is 40 ms real
+        assert (await drv.identity()).model == "IDS3010"
+        spans = []
+        for _ in range(3):
+            batch = await drv.read(30)
+            spans.append(np.ptp(batch.ch2_mm))
+            await asyncio.sleep(0.05)
+        assert max(spans) > 0.01, "--sweep-mm moves the axis the interferometer looks at"
+        assert (await drv.environment()).pressure_pa > 80_000
+        await drv.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    assert "stopped" in out and "Traceback" not in err
+
+
+def test_busy_port_is_a_one_line_error_with_status_2():
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        result = subprocess.run([*CLI, "--port", str(port)], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert "already in use" in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("args", [["--port", "70000"], ["--time-scale", "0"], ["--sweep-mm", "-1"], ["--bogus"]])
+def test_bad_options_exit_2(args):
+    result = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
