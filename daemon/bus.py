@@ -43,9 +43,20 @@ def session_config(
     multicast_scouting: bool = False,
     mode: str = "peer",
     extra: dict[str, Any] | None = None,
+    base_file: str | None = None,
 ) -> zenoh.Config:
-    """A Zenoh config with explicit endpoints (a peer's default listens on every interface)."""
-    cfg = zenoh.Config()
+    """A Zenoh config with explicit endpoints (a peer's default listens on every interface).
+
+    ``base_file``: a Zenoh JSON5 config to start from (TLS, auth, ACL); the keys given
+    here override it.
+    """
+    if base_file:
+        try:
+            cfg = zenoh.Config.from_file(base_file)
+        except (zenoh.ZError, OSError) as exc:
+            raise BusError(f"zenoh config {base_file}: {_first_line(str(exc))}") from None
+    else:
+        cfg = zenoh.Config()
     cfg.insert_json5("mode", json.dumps(mode))
     cfg.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
     cfg.insert_json5("connect/endpoints", json.dumps(list(connect or [])))

@@ -6,6 +6,7 @@ nothing that was captured. Layout of one run (directory from :func:`run_dir` onl
 
     <data-dir>/runs/<run_id>/
         start.json            RunStart document (JSON, written atomically at run start)
+        start-<k>.json        RunStart of a resumed session k (``resumed=True``)
         points-<k>.arrows     one record batch per CapturedPoint (flat columns + ``doc``)
         samples-<k>.arrows    raw interferometer samples of every capture window
         env-<k>.arrows        environment readings (one per capture + periodic ones)
@@ -222,14 +223,21 @@ class RunJournal:
         return cls(d, start, 0)
 
     @classmethod
-    def reopen(cls, data_dir: str | os.PathLike, run_id: str) -> "RunJournal":
-        """Continue a run after a crash: new segments after the existing ones; stop.json removed."""
+    def reopen(cls, data_dir: str | os.PathLike, run_id: str, start: RunStart | None = None) -> "RunJournal":
+        """Continue a run after an interruption: new segments after the existing ones.
+
+        ``start`` is the resumed session's run-start document (``resumed=True``); it is
+        kept as ``start-<k>.json`` beside the original ``start.json``. stop.json goes.
+        """
         d = run_dir(data_dir, run_id)
-        start = read_start(d)
-        if start is None:
+        original = read_start(d)
+        if original is None:
             raise FileNotFoundError(f"run {run_id} has no journal at {d}")
         (d / STOP).unlink(missing_ok=True)
-        return cls(d, start, next_segment(d))
+        segment = next_segment(d)
+        if start is not None:
+            _fsync_write(d / f"start-{segment}.json", encode_json(start))
+        return cls(d, start or original, segment)
 
     def append_point(self, point: CapturedPoint) -> None:
         row = point_row(point)

@@ -1,0 +1,240 @@
+"""The durable job queue: FIFO per resource, one motion job at a time per axis.
+
+A job claims resources (``axis:<name>``, and ``ifm`` when it uses the interferometer);
+the scheduler starts the oldest queued job whose resources are free and never lets a
+younger job overtake an older one on a shared resource. Jobs run as asyncio tasks, so
+status queries and control requests are answered from memory while they run.
+
+Restart rules: a job found ``running``/``paused`` in the store is ``interrupted`` (the
+daemon died under it). It does NOT restart by itself — an unattended axis should not
+move after a crash — a client resumes it with ``jobs/<job>/resume``, which queues it
+again; an ISO test then continues its run from the last journalled point. Queued jobs
+stay queued and run as usual.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import secrets
+import time
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+
+import msgspec
+
+from axiscal.schemas import Accepted, ControlReply, IsoTestJob, JobInfo, JobList, JobRequest, JobState, ZeroJob
+
+from ..sequencer.control import RunControl
+from .store import JobStore
+
+log = logging.getLogger("axiscal.daemon.jobs")
+
+ACTIVE: tuple[JobState, ...] = ("running", "paused")
+FINAL: tuple[JobState, ...] = ("done", "failed", "cancelled")
+
+
+def job_axis(request: JobRequest) -> str:
+    job = request.job
+    return job.program.axis if isinstance(job, IsoTestJob) else job.axis
+
+
+def resources(request: JobRequest) -> frozenset[str]:
+    job = request.job
+    res = {f"axis:{job_axis(request)}"}
+    if isinstance(job, (IsoTestJob, ZeroJob)):
+        res.add("ifm")
+    return frozenset(res)
+
+
+def new_job_id() -> str:
+    return f"j{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}-{secrets.token_hex(3)}"
+
+
+@dataclass(eq=False)
+class JobRecord:
+    """A job as the queue keeps it: request, live status, and the handles of its run."""
+
+    request: JobRequest
+    info: JobInfo
+    resume: bool = False  # continue the job's run from its journal
+    task: asyncio.Task | None = None
+    control: RunControl = field(default_factory=RunControl)
+    done: asyncio.Event = field(default_factory=asyncio.Event)
+
+
+#: Runs one job; returns its final state and a reason. Updates ``record.info`` as it goes
+#: through :meth:`JobQueue.update`.
+Executor = Callable[[JobRecord], Awaitable[tuple[JobState, str]]]
+
+
+class JobQueue:
+    def __init__(self, store: JobStore, executor: Executor, *, now: Callable[[], float] = time.time):
+        self.store = store
+        self.executor = executor
+        self.now = now
+        self.jobs: dict[str, JobRecord] = {}
+        self._started = False
+        self.on_change: Callable[[JobInfo], None] | None = None
+
+    # ---- lifecycle ----------------------------------------------------------------
+    def recover(self) -> list[JobInfo]:
+        """Load the store; mark jobs that were running when the daemon died as interrupted."""
+        interrupted = []
+        for req, info, resume in self.store.load():
+            if info.state in ACTIVE:
+                info = msgspec.structs.replace(
+                    info, state="interrupted", reason="the daemon stopped while this job was running; resume it to continue"
+                )
+                self.store.update(info)
+                interrupted.append(info)
+            self.jobs[info.job_id] = JobRecord(req, info, resume=resume)
+        return interrupted
+
+    def start(self) -> None:
+        self._started = True
+        self._schedule()
+
+    async def stop(self, timeout: float = 10.0) -> None:
+        """Stop running jobs (their runs end ``interrupted`` and stay resumable)."""
+        self._started = False
+        running = [r for r in self.jobs.values() if r.task is not None and not r.task.done()]
+        for rec in running:
+            rec.control.stop_reason = "shutdown"
+            rec.task.cancel()
+        if running:
+            await asyncio.wait([r.task for r in running], timeout=timeout)
+
+    # ---- queries ------------------------------------------------------------------
+    def get(self, job_id: str) -> JobInfo | None:
+        rec = self.jobs.get(job_id)
+        return rec.info if rec else None
+
+    def listing(self) -> JobList:
+        return JobList(jobs=[r.info for r in self.jobs.values()])
+
+    def position(self, job_id: str) -> int:
+        """How many unfinished jobs ahead of this one share one of its resources."""
+        rec = self.jobs[job_id]
+        mine = resources(rec.request)
+        ahead = 0
+        for other in self.jobs.values():
+            if other is rec:
+                break
+            if other.info.state in ("queued", *ACTIVE) and resources(other.request) & mine:
+                ahead += 1
+        return ahead
+
+    # ---- submit & control -----------------------------------------------------------
+    def submit(self, request: JobRequest, points_total: int = 0) -> Accepted:
+        """Queue an already validated request."""
+        job_id = new_job_id()
+        while job_id in self.jobs:
+            job_id = new_job_id()
+        info = JobInfo(job_id=job_id, job=request.job, state="queued", submitted_at=self.now(), client=request.client, points_total=points_total)
+        self.store.add(request, info)
+        self.jobs[job_id] = JobRecord(request, info)
+        accepted = Accepted(job_id=job_id, position=self.position(job_id))
+        self._changed(info)
+        self._schedule()
+        return accepted
+
+    def update(self, rec: JobRecord, **changes) -> JobInfo:
+        """Change a job's status fields, write them through and tell listeners."""
+        rec.info = msgspec.structs.replace(rec.info, **changes)
+        self.store.update(rec.info, resume=rec.resume)
+        self._changed(rec.info)
+        return rec.info
+
+    async def control(self, job_id: str, action: str) -> ControlReply:
+        rec = self.jobs.get(job_id)
+        if rec is None:
+            return ControlReply(job_id=job_id, action=action, ok=False, reason=f"no job {job_id!r}")
+        state = rec.info.state
+
+        def reply(ok: bool, reason: str = "") -> ControlReply:
+            return ControlReply(job_id=job_id, action=action, ok=ok, state=rec.info.state, reason=reason)
+
+        if action == "cancel":
+            if state in ("queued", "interrupted"):
+                self.update(rec, state="cancelled", finished_at=self.now(), reason="cancelled before it ran" if state == "queued" else "cancelled while interrupted")
+                self._schedule()
+                return reply(True)
+            if state in ACTIVE and rec.task is not None:
+                rec.control.stop_reason = "cancel"
+                rec.task.cancel()
+                try:
+                    await asyncio.wait_for(asyncio.shield(rec.done.wait()), 10.0)
+                except asyncio.TimeoutError:
+                    return reply(True, "cancel requested; the job is still stopping")
+                return reply(True)
+            return reply(False, f"job is {state}; nothing to cancel")
+        if action == "pause":
+            if not isinstance(rec.request.job, IsoTestJob):
+                return reply(False, "only an ISO 230-2 test can be paused")
+            if state == "running":
+                rec.control.request_pause("paused by a client")
+                return reply(True, "pause requested: takes effect before the next move")
+            if state == "paused":
+                return reply(True, "already paused")
+            return reply(False, f"job is {state}; only a running job can be paused")
+        if action == "resume":
+            if state == "paused" or (state == "running" and rec.control.pause_requested):
+                rec.control.request_resume("resumed by a client")
+                return reply(True)
+            if state == "interrupted":
+                rec.resume = True
+                self.update(rec, state="queued", reason="resumed after an interruption", finished_at=None)
+                self._schedule()
+                return reply(True)
+            return reply(False, f"job is {state}; only a paused or interrupted job can be resumed")
+        return reply(False, f"unknown action {action!r}")
+
+    # ---- scheduling -------------------------------------------------------------------
+    def _schedule(self) -> None:
+        if not self._started:
+            return
+        claimed: set[str] = set()
+        for rec in self.jobs.values():
+            if rec.info.state in ACTIVE or (rec.task is not None and not rec.task.done()):
+                claimed |= resources(rec.request)
+        for rec in self.jobs.values():
+            if rec.info.state != "queued" or rec.task is not None and not rec.task.done():
+                continue
+            res = resources(rec.request)
+            if res & claimed:
+                claimed |= res  # nobody younger may overtake it on these resources
+                continue
+            claimed |= res
+            self._launch(rec)
+
+    def _launch(self, rec: JobRecord) -> None:
+        rec.control = RunControl()
+        rec.done = asyncio.Event()
+        self.update(rec, state="running", started_at=self.now(), finished_at=None, reason="")
+        rec.task = asyncio.get_running_loop().create_task(self._run(rec), name=f"job {rec.info.job_id}")
+
+    async def _run(self, rec: JobRecord) -> None:
+        try:
+            state, reason = await self.executor(rec)
+        except asyncio.CancelledError:
+            state = "interrupted" if rec.control.stop_reason == "shutdown" else "cancelled"
+            reason = "daemon shut down" if state == "interrupted" else "cancelled by a client"
+        except Exception as exc:  # noqa: BLE001 - a job failing must not take the daemon down
+            log.exception("job %s failed", rec.info.job_id)
+            state, reason = "failed", f"{type(exc).__name__}: {exc}"
+        if state == "interrupted":
+            self.update(rec, state=state, reason=reason)
+        else:
+            rec.resume = False
+            self.update(rec, state=state, reason=reason, finished_at=self.now())
+        rec.done.set()
+        if self._started:
+            self._schedule()
+
+    def _changed(self, info: JobInfo) -> None:
+        if self.on_change is not None:
+            try:
+                self.on_change(info)
+            except Exception:  # noqa: BLE001
+                log.exception("job change listener failed")

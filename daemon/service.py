@@ -1,0 +1,418 @@
+"""The acquisition daemon: drivers, bus, durable queue, sequencer and journal in one process.
+
+Startup order: open the Zenoh session first (a port in use fails fast, before any
+device is touched), build and connect the drivers (a device that is not there is
+logged and retried; the daemon still serves), recover the queue, declare the
+queryables, start the telemetry, declare the liveliness token, start the queue.
+Shutdown reverses it: running jobs stop (their runs end ``interrupted``, the axes are
+halted), telemetry stops, the token and the session go, drivers close.
+
+Queryables (``<prefix>/<cell>/…``; replies MessagePack, or JSON when asked — see
+:mod:`axiscal.daemon.bus`):
+
+* ``jobs/submit``  JobRequest → Accepted | Rejected (every FieldError)
+* ``jobs``         → JobList;  ``jobs/<job>`` → JobInfo
+* ``jobs/<job>/cancel|pause|resume`` → ControlReply
+* ``runs``         → RunList;  ``runs/<run>/points`` → PointReplay;  ``runs/<run>/samples`` → SampleReplay
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import logging
+from collections import defaultdict
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from axiscal.schemas import (
+    ApplyCompensationJob,
+    CaptureSamples,
+    FieldError,
+    HomeJob,
+    IsoTestJob,
+    JobState,
+    Keys,
+    MoveJob,
+    PointReplay,
+    Rejected,
+    RunEvent,
+    RunInfo,
+    RunList,
+    SampleReplay,
+    ZeroJob,
+)
+
+from . import journal as jr
+from .bus import Bus, QueryError, Request, session_config
+from .clock import Clock
+from .config import CellConfig
+from .drivers.base import DriverError, ErrorMap, MotionParams
+from .drivers.factory import Cell, build_cell
+from .jobs.queue import JobQueue, JobRecord, job_axis
+from .jobs.store import JobStore
+from .jobs.validate import CellFacts, check_request, decode_request, load_compensation
+from .sequencer.plan import build_plan, captures, resolve_targets
+from .sequencer.runner import RunHooks, RunSettings, TestRunner, new_run_id
+from .telemetry import BusLogHandler, Telemetry
+
+log = logging.getLogger("axiscal.daemon")
+
+CONNECT_TIMEOUT_S = 5.0
+JOBS_DB = "jobs.sqlite"
+
+_RUN_TO_JOB: dict[str, JobState] = {"ok": "done", "aborted": "cancelled", "failed": "failed", "interrupted": "interrupted"}
+
+
+def software_version() -> str:
+    try:
+        return f"axiscal {version('axiscal')}"
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "axiscal (unknown version)"
+
+
+class Daemon:
+    def __init__(self, config: CellConfig, *, cell: Cell | None = None, settings: RunSettings | None = None):
+        self.config = config
+        self.keys = Keys(config.cell, config.prefix)
+        self.data_dir = Path(config.data_dir)
+        self._cell = cell
+        self.settings = settings
+        self.active_runs: dict[str, TestRunner] = {}
+        self.bus: Bus | None = None
+        self.cell: Cell | None = None
+        self.queue: JobQueue | None = None
+        self.store: JobStore | None = None
+        self.telemetry: Telemetry | None = None
+        self.facts: CellFacts | None = None
+        self._log_handler: BusLogHandler | None = None
+        self._stopped = asyncio.Event()
+        self._points_cache: dict[str, int] = {}
+
+    @property
+    def clock(self) -> Clock:
+        assert self.cell is not None
+        return self.cell.clock
+
+    # ---- lifecycle --------------------------------------------------------------------
+    async def start(self) -> None:
+        z = self.config.zenoh
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.bus = Bus.open(session_config(z.listen, z.connect, z.multicast_scouting, base_file=z.config_file))
+        try:
+            await self._start_rest()
+        except BaseException:
+            await self.bus.close()
+            raise
+
+    async def _start_rest(self) -> None:
+        assert self.bus is not None
+        self.cell = self._cell or build_cell(self.config)
+        await self._connect_devices()
+        self.facts = CellFacts(axes=list(self.cell.motion), data_dir=self.data_dir)
+        await self._refresh_limits()
+        if self.settings is None:
+            self.settings = RunSettings()
+        self.settings.cell = self.config.cell
+        self.settings.software_version = software_version()
+
+        self.store = JobStore(self.data_dir / JOBS_DB)
+        self.queue = JobQueue(self.store, self._execute, now=self.clock.now)
+        for info in self.queue.recover():
+            log.warning("job %s was interrupted by a daemon stop (run %s); resume it with jobs/%s/resume", info.job_id, info.run_id, info.job_id)
+
+        k = self.keys
+        self.bus.queryable(f"{k.base}/jobs/**", self._on_jobs)
+        self.bus.queryable(k.runs(), self._on_runs)
+        self.bus.queryable(k.run_points("*"), self._on_points)
+        self.bus.queryable(k.run_samples("*"), self._on_samples)
+
+        self._log_handler = BusLogHandler(self.bus, k, self.clock)
+        logging.getLogger("axiscal").addHandler(self._log_handler)
+        self.telemetry = Telemetry(self.bus, k, self.clock, self.cell.motion, self.cell.interferometer)
+        self.telemetry.start()
+        self.bus.token(k.daemon_alive())
+        self.queue.start()
+        self._home_on_start()
+        log.info("daemon for cell %s up: %s (data in %s)", self.config.cell, ", ".join(self.config.zenoh.listen) or "no listener", self.data_dir)
+
+    async def _connect_devices(self) -> None:
+        assert self.cell is not None
+        devices = [(f"axis {n}", d) for n, d in self.cell.motion.items()] + [("interferometer", self.cell.interferometer)]
+        for what, dev in devices:
+            try:
+                await asyncio.wait_for(dev.connect(), CONNECT_TIMEOUT_S)
+            except (DriverError, OSError, asyncio.TimeoutError) as exc:
+                log.error("%s: cannot connect (%s); will retry", what, exc or type(exc).__name__)
+
+    async def _refresh_limits(self) -> None:
+        assert self.cell is not None and self.facts is not None
+        for name, drv in self.cell.motion.items():
+            try:
+                lo, hi = await asyncio.wait_for(drv.soft_limits(), CONNECT_TIMEOUT_S)
+                self.facts.soft_limits[name] = (float(lo), float(hi))
+            except (DriverError, OSError, asyncio.TimeoutError) as exc:
+                log.warning("axis %s: cannot read the soft limits (%s)", name, exc or type(exc).__name__)
+
+    def _home_on_start(self) -> None:
+        assert self.queue is not None
+        from axiscal.schemas import JobRequest
+
+        for name, ax in self.config.axes.items():
+            if not getattr(ax, "home_on_start", False):
+                continue
+            state = self.telemetry.last_state.get(name) if self.telemetry else None
+            if state is not None and state.homed:
+                continue
+            busy = any(r.info.state in ("queued", "running", "paused") and job_axis(r.request) == name for r in self.queue.jobs.values())
+            if not busy:
+                self.queue.submit(JobRequest(job=HomeJob(axis=name), client="daemon:home-on-start"))
+
+    async def stop(self) -> None:
+        """Clean shutdown: runs end interrupted (resumable), axes halted, token gone."""
+        if self._stopped.is_set():
+            return
+        self._stopped.set()
+        if self.queue is not None:
+            await self.queue.stop()
+        if self.cell is not None:
+            for name, drv in self.cell.motion.items():
+                try:
+                    await asyncio.wait_for(drv.halt(), 2.0)
+                except (DriverError, OSError, asyncio.TimeoutError):
+                    pass
+        if self.telemetry is not None:
+            await self.telemetry.stop()
+        if self._log_handler is not None:
+            logging.getLogger("axiscal").removeHandler(self._log_handler)
+        if self.bus is not None:
+            await self.bus.close()
+        if self.cell is not None:
+            for dev in [*self.cell.motion.values(), self.cell.interferometer]:
+                try:
+                    await asyncio.wait_for(dev.close(), 2.0)
+                except (DriverError, OSError, asyncio.TimeoutError):
+                    pass
+        if self.store is not None:
+            self.store.close()
+        log.info("daemon for cell %s stopped", self.config.cell)
+
+    # ---- queryables --------------------------------------------------------------------
+    async def _on_jobs(self, req: Request):
+        assert self.queue is not None
+        parts = Keys.split(req.key)[len(Keys.split(self.keys.base)) + 1 :]  # after ".../jobs"
+        if not parts:
+            return self.queue.listing()
+        if parts == ["submit"]:
+            return await self._submit(req.payload)
+        if len(parts) == 1:
+            info = self.queue.get(parts[0])
+            if info is None:
+                raise QueryError([FieldError(field="job_id", reason=f"no job {parts[0]!r}")])
+            return info
+        if len(parts) == 2 and parts[1] in ("cancel", "pause", "resume"):
+            return await self.queue.control(parts[0], parts[1])
+        raise QueryError([FieldError(field="$", reason=f"nothing at {req.key} (jobs, jobs/submit, jobs/<job>, jobs/<job>/cancel|pause|resume)")])
+
+    async def _submit(self, payload: bytes):
+        assert self.queue is not None and self.facts is not None
+        decoded = decode_request(payload)
+        if isinstance(decoded, list):
+            return Rejected(errors=decoded)
+        errs = check_request(decoded, self.facts)
+        if errs:
+            log.info("rejected a %s from %r: %s", type(decoded.job).__name__, decoded.client, "; ".join(f"{e.field}: {e.reason}" for e in errs))
+            return Rejected(errors=errs)
+        total = 0
+        if isinstance(decoded.job, IsoTestJob):
+            total = len(captures(build_plan(decoded.job.program, resolve_targets(decoded.job.program))))
+        accepted = self.queue.submit(decoded, points_total=total)
+        log.info("accepted job %s (%s) from %r", accepted.job_id, type(decoded.job).__name__, decoded.client, extra={"job_id": accepted.job_id})
+        return accepted
+
+    def _run_parts(self, key: str) -> list[str]:
+        return Keys.split(key)[len(Keys.split(self.keys.base)) + 1 :]  # after ".../runs"
+
+    async def _on_runs(self, req: Request) -> RunList:
+        return await asyncio.to_thread(self.run_list)
+
+    def run_list(self) -> RunList:
+        out = []
+        for run_id in jr.list_runs(self.data_dir):
+            d = jr.run_dir(self.data_dir, run_id)
+            start = jr.read_start(d)
+            if start is None:
+                continue
+            stop = jr.read_stop(d)
+            total = sum(1 for m in start.plan if m.capture)
+            runner = self.active_runs.get(run_id)
+            if runner is not None:
+                state = "paused" if runner.control.paused else "running"
+                out.append(RunInfo(run_id=run_id, job_id=start.job_id, axis=start.program.axis, state=state, started_at=start.time, points=runner.done, points_total=total))
+            elif stop is not None:
+                out.append(RunInfo(run_id=run_id, job_id=start.job_id, axis=start.program.axis, state=stop.status, started_at=start.time,
+                                   finished_at=stop.time, points=stop.points, points_total=total, reason=stop.reason))
+            else:
+                if run_id not in self._points_cache:
+                    self._points_cache[run_id] = len(jr.read_points(d))
+                out.append(RunInfo(run_id=run_id, job_id=start.job_id, axis=start.program.axis, state="interrupted", started_at=start.time,
+                                   points=self._points_cache[run_id], points_total=total, reason="the daemon stopped during this run"))
+        return RunList(runs=out)
+
+    async def _on_points(self, req: Request) -> PointReplay:
+        run_id = self._run_parts(req.key)[0]
+        d = jr.run_dir(self.data_dir, run_id)
+
+        def read() -> PointReplay:
+            start = jr.read_start(d)
+            if start is None:
+                raise QueryError([FieldError(field="run_id", reason=f"no run {run_id!r} in the journal")])
+            return PointReplay(run_id=run_id, start=start, points=jr.read_points(d), stop=jr.read_stop(d))
+
+        return await asyncio.to_thread(read)
+
+    async def _on_samples(self, req: Request) -> SampleReplay:
+        run_id = self._run_parts(req.key)[0]
+        d = jr.run_dir(self.data_dir, run_id)
+
+        def read() -> SampleReplay:
+            if jr.read_start(d) is None:
+                raise QueryError([FieldError(field="run_id", reason=f"no run {run_id!r} in the journal")])
+            return sample_replay(run_id, d)
+
+        return await asyncio.to_thread(read)
+
+    # ---- job execution -------------------------------------------------------------------
+    def _emit(self, ev: RunEvent) -> None:
+        assert self.bus is not None
+        self.bus.put(self.keys.run_events(ev.run_id), ev, reliable=True)
+
+    async def _execute(self, rec: JobRecord) -> tuple[JobState, str]:
+        assert self.cell is not None
+        job = rec.request.job
+        axis = job_axis(rec.request)
+        motion = self.cell.motion[axis]
+        if isinstance(job, IsoTestJob):
+            return await self._run_test(rec)
+        try:
+            if isinstance(job, HomeJob):
+                await motion.enable()
+                await motion.home(self._axis_cfg(axis, "home_timeout_s", 120.0))
+                return "done", ""
+            if isinstance(job, MoveJob):
+                lo, hi = await motion.soft_limits()
+                if not lo <= job.position_mm <= hi:
+                    return "failed", f"{job.position_mm:g} mm is outside the soft limits [{lo:g}, {hi:g}] mm"
+                await motion.enable()
+                if job.motion is not None:
+                    m = job.motion
+                    await motion.set_motion(MotionParams(m.velocity_mm_s, m.acceleration_mm_s2, m.deceleration_mm_s2 or m.acceleration_mm_s2, m.jerk_mm_s3))
+                await motion.move_absolute(job.position_mm)
+                await motion.wait_in_position(self._axis_cfg(axis, "move_timeout_s", 60.0))
+                return "done", ""
+            if isinstance(job, ZeroJob):
+                await self.cell.interferometer.zero()
+                return "done", ""
+            if isinstance(job, ApplyCompensationJob):
+                if not job.enable:
+                    await motion.set_error_map(False)
+                    return "done", "error map switched off"
+                table = job.table if job.table is not None else load_compensation(self.data_dir, job.from_run or "")
+                await motion.upload_error_map(ErrorMap(list(table.positions_mm), list(table.corrections_mm)))
+                await motion.set_error_map(True)
+                return "done", f"error map of {len(table.positions_mm)} points on"
+        except asyncio.CancelledError:
+            try:
+                await asyncio.wait_for(asyncio.shield(motion.halt()), 2.0)
+            except (DriverError, OSError, asyncio.TimeoutError):
+                pass
+            raise
+        except (DriverError, ValueError) as exc:
+            return "failed", str(exc)
+        return "failed", f"unknown job kind {type(job).__name__}"
+
+    def _axis_cfg(self, axis: str, name: str, default: float) -> float:
+        ax = self.config.axes.get(axis)
+        return float(getattr(ax, name, default)) if ax is not None else default
+
+    async def _run_test(self, rec: JobRecord) -> tuple[JobState, str]:
+        assert self.cell is not None and self.queue is not None and self.settings is not None
+        program = rec.request.job.program  # type: ignore[union-attr]
+        axis = program.axis
+        resume = bool(rec.resume and rec.info.run_id and jr.read_start(jr.run_dir(self.data_dir, rec.info.run_id)) is not None)
+        run_id = rec.info.run_id if resume else new_run_id(axis)
+        assert run_id is not None
+        self.queue.update(rec, run_id=run_id)
+        settings = dataclasses.replace(self.settings)
+        settings.move_timeout_s = self._axis_cfg(axis, "move_timeout_s", settings.move_timeout_s)
+        settings.home_timeout_s = self._axis_cfg(axis, "home_timeout_s", settings.home_timeout_s)
+        queue = self.queue
+        runner = TestRunner(
+            run_id=run_id,
+            job_id=rec.info.job_id,
+            program=program,
+            motion=self.cell.motion[axis],
+            ifm=self.cell.interferometer,
+            clock=self.clock,
+            data_dir=self.data_dir,
+            control=rec.control,
+            hooks=RunHooks(
+                emit=self._emit,
+                progress=lambda done, total: queue.update(rec, points_done=done, points_total=total),
+                state=lambda state: queue.update(rec, state=state),
+            ),
+            settings=settings,
+            resume=resume,
+        )
+        self.active_runs[run_id] = runner
+        self._points_cache.pop(run_id, None)
+        listener = _env_to_journal(runner)
+        assert self.telemetry is not None
+        self.telemetry.env_listeners.append(listener)
+        try:
+            stop = await runner.run()
+        finally:
+            self.telemetry.env_listeners.remove(listener)
+            self.active_runs.pop(run_id, None)
+        self.last_timing = runner.timing
+        return _RUN_TO_JOB[stop.status], stop.reason
+
+
+def _env_to_journal(runner: TestRunner):
+    """Periodic env readings go into the active run's journal too (seq = null)."""
+
+    def listener(env) -> None:
+        j = runner.journal
+        if j is not None and not j.closed:
+            asyncio.get_running_loop().run_in_executor(None, j.append_env, env, None)
+
+    return listener
+
+
+def sample_replay(run_id: str, d: Path) -> SampleReplay:
+    table = jr.read_table(d, "samples")
+    windows: list[CaptureSamples] = []
+    if table is not None:
+        cols = table.to_pydict()
+        groups: dict[tuple[int, int], list[int]] = defaultdict(list)
+        order: list[tuple[int, int]] = []
+        for i, key in enumerate(zip(cols["seq"], cols["attempt"])):
+            if key not in groups:
+                order.append(key)
+            groups[key].append(i)
+        for key in order:
+            idx = groups[key]
+            windows.append(
+                CaptureSamples(
+                    seq=key[0], attempt=key[1],
+                    t=[cols["t"][i] for i in idx],
+                    ch1_mm=[cols["ch1_mm"][i] for i in idx],
+                    ch2_mm=[cols["ch2_mm"][i] for i in idx],
+                    ch3_mm=[cols["ch3_mm"][i] for i in idx],
+                    status=[cols["status"][i] for i in idx],
+                )
+            )
+    return SampleReplay(run_id=run_id, windows=windows, env=jr.read_env(d))
+
+
+__all__ = ["Daemon", "sample_replay", "software_version"]

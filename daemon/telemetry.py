@@ -1,0 +1,219 @@
+"""Continuous publishing: axis state (~20 Hz), environment (~1 Hz), sample batches, log records.
+
+Rates are in real time (what a viewer sees), whatever the simulator's time scale. Every
+loop survives device errors: it logs once per kind of trouble, tries to reconnect a
+lost device every few seconds, and goes on — a viewer sees the gap, the daemon stays up.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections.abc import Callable
+
+from axiscal.schemas import AxisState, EnvReading, Keys, LogRecord
+
+from .bus import Bus
+from .clock import Clock
+from .drivers.base import ConnectionLost, DriverError, Interferometer, MotionController
+
+log = logging.getLogger("axiscal.daemon.telemetry")
+
+AXIS_PERIOD_S = 0.05
+ENV_PERIOD_S = 1.0
+RECONNECT_S = 2.0
+CALL_TIMEOUT_S = 2.0
+SAMPLES_PERIOD_S = 0.05  # at a time scale > 1: one freshly read batch per real 50 ms
+
+
+class _Trouble:
+    """Log a device problem once (and its end), not at every poll."""
+
+    def __init__(self, what: str):
+        self.what = what
+        self.current: str | None = None
+        self.last_reconnect = 0.0
+
+    def fail(self, exc: BaseException) -> None:
+        text = f"{type(exc).__name__}: {exc}"
+        if text != self.current:
+            log.warning("%s: %s", self.what, text)
+            self.current = text
+
+    def ok(self) -> None:
+        if self.current is not None:
+            log.info("%s: back to normal", self.what)
+            self.current = None
+
+    def due(self) -> bool:
+        now = time.monotonic()
+        if now - self.last_reconnect >= RECONNECT_S:
+            self.last_reconnect = now
+            return True
+        return False
+
+
+async def _reconnect(device, trouble: _Trouble) -> None:
+    if trouble.due():
+        try:
+            await asyncio.wait_for(device.connect(), CALL_TIMEOUT_S)
+            log.info("%s: reconnected", trouble.what)
+        except (DriverError, OSError, asyncio.TimeoutError):
+            pass
+
+
+class Telemetry:
+    """The daemon's continuous publishers; :meth:`start` them as tasks, :meth:`stop` cancels."""
+
+    def __init__(self, bus: Bus, keys: Keys, clock: Clock, motion: dict[str, MotionController], ifm: Interferometer):
+        self.bus, self.keys, self.clock = bus, keys, clock
+        self.motion, self.ifm = motion, ifm
+        self.env_listeners: list[Callable[[EnvReading], None]] = []
+        self.last_env: EnvReading | None = None
+        self.last_state: dict[str, AxisState] = {}
+        self._tasks: list[asyncio.Task] = []
+
+    def start(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._tasks = [
+            loop.create_task(self._axes(), name="telemetry axes"),
+            loop.create_task(self._env(), name="telemetry env"),
+            loop.create_task(self._samples(), name="telemetry samples"),
+        ]
+
+    async def stop(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+        if self._tasks:
+            await asyncio.gather(*self._tasks, return_exceptions=True)
+        self._tasks = []
+
+    async def _axes(self) -> None:
+        pubs = {name: self.bus.publisher(self.keys.axis_state(name)) for name in self.motion}
+        troubles = {name: _Trouble(f"axis {name}") for name in self.motion}
+        while True:
+            t0 = time.monotonic()
+            for name, drv in self.motion.items():
+                try:
+                    snap = await asyncio.wait_for(drv.state(), CALL_TIMEOUT_S)
+                except asyncio.CancelledError:
+                    raise
+                except (DriverError, OSError, asyncio.TimeoutError) as exc:
+                    troubles[name].fail(exc)
+                    if isinstance(exc, ConnectionLost):
+                        await _reconnect(drv, troubles[name])
+                    continue
+                troubles[name].ok()
+                msg = AxisState(
+                    axis=name,
+                    time=self.clock.now(),
+                    position_mm=snap.position_mm,
+                    velocity_mm_s=snap.velocity_mm_s,
+                    enabled=snap.enabled,
+                    homed=snap.homed,
+                    moving=snap.moving,
+                    in_position=snap.in_position,
+                    fault_bits=int(snap.faults),
+                    faults=snap.faults.names(),
+                )
+                self.last_state[name] = msg
+                pubs[name].put(msg)
+            await asyncio.sleep(max(0.0, AXIS_PERIOD_S - (time.monotonic() - t0)))
+
+    async def _env(self) -> None:
+        pub = self.bus.publisher(self.keys.ifm_env())
+        trouble = _Trouble("interferometer environment")
+        while True:
+            t0 = time.monotonic()
+            try:
+                env = await asyncio.wait_for(self.ifm.environment(), CALL_TIMEOUT_S)
+            except asyncio.CancelledError:
+                raise
+            except (DriverError, OSError, asyncio.TimeoutError) as exc:
+                trouble.fail(exc)
+            else:
+                trouble.ok()
+                self.last_env = env
+                pub.put(env)
+                for listener in list(self.env_listeners):
+                    try:
+                        listener(env)
+                    except Exception:  # noqa: BLE001
+                        log.exception("env listener failed")
+            await asyncio.sleep(max(0.0, ENV_PERIOD_S - (time.monotonic() - t0)))
+
+    async def _samples(self) -> None:
+        """Real time: the instrument's own stream. Faster than real time: a fresh batch every
+        50 ms (a contiguous stream would be millions of samples per second, or fall behind)."""
+        pub = self.bus.publisher(self.keys.ifm_samples())
+        trouble = _Trouble("interferometer samples")
+        scale = float(getattr(self.clock, "scale", 1.0))
+        fast = not math.isfinite(scale) or scale > 1.0
+        batch = int(getattr(self.ifm, "batch_size", getattr(self.ifm, "batch", 100)) or 100)
+        while True:
+            try:
+                if fast:
+                    while True:
+                        t0 = time.monotonic()
+                        b = await asyncio.wait_for(self.ifm.read(batch), CALL_TIMEOUT_S)
+                        trouble.ok()
+                        pub.put(b)
+                        await asyncio.sleep(max(0.0, SAMPLES_PERIOD_S - (time.monotonic() - t0)))
+                else:
+                    async for b in self.ifm.samples():
+                        trouble.ok()
+                        pub.put(b)
+                    await asyncio.sleep(1.0)  # stream ended (device closed): try again later
+            except asyncio.CancelledError:
+                raise
+            except (DriverError, OSError, asyncio.TimeoutError) as exc:
+                trouble.fail(exc)
+                if isinstance(exc, ConnectionLost):
+                    await _reconnect(self.ifm, trouble)
+                await asyncio.sleep(0.5)
+
+
+_LEVELS = {logging.DEBUG: "debug", logging.INFO: "info", logging.WARNING: "warning", logging.ERROR: "error", logging.CRITICAL: "critical"}
+
+
+class BusLogHandler(logging.Handler):
+    """Publishes ``axiscal.*`` log records as :class:`LogRecord` on ``…/log`` (reliable).
+
+    ``extra={"run_id": …, "job_id": …}`` on a log call fills those fields. Safe from any
+    thread: the put happens on the loop.
+    """
+
+    def __init__(self, bus: Bus, keys: Keys, clock: Clock, level: int = logging.INFO):
+        super().__init__(level)
+        self.bus, self.key, self.clock = bus, keys.log(), clock
+        self.loop = asyncio.get_running_loop()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            level = _LEVELS.get(record.levelno, "critical" if record.levelno > logging.CRITICAL else "info")
+            msg = LogRecord(
+                time=self.clock.now(),
+                level=level,  # type: ignore[arg-type]
+                source=record.name,
+                message=record.getMessage() + (f"\n{self.format_exc(record)}" if record.exc_info else ""),
+                run_id=getattr(record, "run_id", None),
+                job_id=getattr(record, "job_id", None),
+            )
+            self.loop.call_soon_threadsafe(self._put, msg)
+        except RuntimeError:
+            pass  # loop closed
+        except Exception:  # noqa: BLE001
+            self.handleError(record)
+
+    def format_exc(self, record: logging.LogRecord) -> str:
+        import traceback
+
+        return "".join(traceback.format_exception(*record.exc_info)).strip() if record.exc_info else ""
+
+    def _put(self, msg: LogRecord) -> None:
+        try:
+            self.bus.put(self.key, msg, reliable=True)
+        except Exception:  # noqa: BLE001 - the bus is closing
+            pass
