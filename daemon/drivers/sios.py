@@ -214,7 +214,9 @@ def _status_word(flags: int) -> int:
 class SiosInterferometer:
     """The :class:`~axiscal.daemon.drivers.base.Interferometer` for a SIOS device via ``siosifm``.
 
-    ``library`` replaces the loaded CDLL (tests pass a labelled fake); ``library_path`` is
+    ``connection`` is ``usb`` / ``usb:N`` / ``com:PORT`` / ``network:HOST``, or the kind alone
+    with ``address`` holding the rest (as the cell config spells it). ``library`` replaces the
+    loaded CDLL (tests pass a labelled fake); ``library_path`` is
     then only used in messages. Humidity and wavelength come from the library when it has
     ``IfmHumidity`` / ``IfmWavelength``, else from ``humidity_pct`` and the vacuum
     wavelength; material temperatures from its material-temperature sensors, if any.
@@ -227,6 +229,7 @@ class SiosInterferometer:
         sample_rate_hz: float = 1000.0,
         batch: int = 100,
         *,
+        address: str = "",
         clock: Clock | None = None,
         library: Any = None,
         poll_interval_s: float = 0.01,
@@ -240,6 +243,8 @@ class SiosInterferometer:
         if not sample_rate_hz > 0:
             raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
         self.library_path = str(library_path)
+        if address and ":" not in connection:
+            connection = f"{connection}:{address}"  # the cell config's (connection, address) pair
         self.connection = connection
         self._kind, self._open_arg = parse_connection(connection)
         self.sample_rate_hz = float(sample_rate_hz)

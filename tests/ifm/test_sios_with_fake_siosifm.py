@@ -59,6 +59,17 @@ async def test_connection_string_selects_open_function_with_fake_siosifm(fake_si
     await ifm.close()
 
 
+async def test_cell_config_style_connection_and_address_with_fake_siosifm(fake_siosifm):
+    fake = fake_siosifm.FakeSiosifmLibrary()
+    ifm = SiosInterferometer(FAKE_PATH, connection="com", address="COM4", library=fake, clock=ScaledClock(100.0))
+    assert ifm.connection == "com:COM4"
+    await ifm.connect()
+    assert [args for name, args, _ in fake.calls if name == "IfmOpenCOM"] == [(4,)]
+    await ifm.close()
+    with pytest.raises(SiosConfigError, match="network:HOST"):
+        SiosInterferometer(FAKE_PATH, connection="network", address="")
+
+
 @pytest.mark.parametrize("bad", ["serial", "com:", "com:abc", "network:", "usb:x"])
 def test_bad_connection_string_is_a_clear_error(bad):
     with pytest.raises(SiosConfigError, match="usb.*com:PORT.*network:HOST"):
