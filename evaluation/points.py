@@ -317,7 +317,7 @@ def _normalise(t: _RawTable) -> Points:
     frac = run_f != np.round(run_f)
     if frac.any():
         i = int(np.argmax(frac))
-        raise InputError(f"{t.where(i)}, column '{names['run']}': run {run_f[i]!r} is not a whole number", source=t.source)
+        raise InputError(f"{t.where(i)}, column '{names['run']}': run {float(run_f[i])} is not a whole number", source=t.source)
     up = parse_directions(t.columns[names["direction"]], names["direction"], t)
     if dev_col is not None:
         deviation = _to_float(t.columns[dev_col], dev_col, t, required=True)
