@@ -50,6 +50,9 @@ from .profile import Pieces, hold, point_to_point, stop
 
 __all__ = ["AxisModel", "SimAxis", "SimCommandError", "CarriageState"]
 
+#: A limit switch stays pressed this far inside its trip point (the motor stops on it).
+_SWITCH_MM = 0.05
+
 
 class AxisModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Error and dynamics parameters; defaults resemble the seed's AeroTech PRO165LM (appendix B)."""
@@ -74,7 +77,7 @@ class AxisModel(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     settle_time_s: float = 0.01  # time inside the window before MST bit 4 (SETTLE)
     position_error_limit_mm: float = 0.5  # CERRV: critical following error
     # servo
-    following_kv_s: float = 1.0e-4  # following error per velocity (0.2 µm at 2 mm/s, seed §6.1)
+    following_kv_s: float = 0.8e-4  # following error per velocity (0.16 µm at 2 mm/s: seed §6.1 says < 0.2 µm)
     following_ka_s2: float = 1.0e-6  # following error per acceleration
     settle_frequency_hz: float = 40.0
     settle_damping: float = 0.25
@@ -544,9 +547,9 @@ class SimAxis:
             self._faults = Fault(0)
             x = self._state_at(t)[2]
             lo, hi = self.model.hard_limits_mm
-            if x >= hi - 1e-9:
+            if x >= hi - _SWITCH_MM:
                 self._faults |= Fault.RIGHT_LIMIT
-            if x <= lo + 1e-9:
+            if x <= lo + _SWITCH_MM:
                 self._faults |= Fault.LEFT_LIMIT
 
     def _refuse_if_cannot_move(self, direction: float) -> None:
@@ -577,6 +580,9 @@ class SimAxis:
                 self._faults |= Fault.SOFT_LEFT_LIMIT
                 raise SimCommandError(E_SOFT_LEFT, f"target {target:g} is beyond the left software limit {left:g}")
             self._faults &= ~(Fault.SOFT_LEFT_LIMIT | Fault.SOFT_RIGHT_LIMIT)
+            if self._homing:  # a move aborts the homing routine, as a new PTP aborts the buffer's motion
+                self._homing = False
+                self._drop_events("home_done")
             self._start_profile(t, self._motor_target(target), target, self._vel, new_approach=True)
 
     def move_by(self, delta_mm: float) -> None:

@@ -35,7 +35,7 @@ class Pieces:
 
     def evaluate(self, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration) at relative times ``tau`` (clamped to [0, end])."""
-        tau = np.clip(np.asarray(tau, dtype=np.float64), 0.0, None)
+        tau = np.clip(np.atleast_1d(np.asarray(tau, dtype=np.float64)), 0.0, None)
         i = np.searchsorted(self.t, tau, side="right") - 1
         i = np.clip(i, 0, len(self.t) - 1)
         d = tau - self.t[i]
