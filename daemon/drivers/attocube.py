@@ -135,6 +135,8 @@ class JsonRpcLink:
         return f"{self.host}:{self.port}"
 
     async def open(self) -> None:
+        if self._writer is not None:
+            await self.close()  # reconnecting: never leave the old socket behind
         try:
             self._reader, self._writer = await asyncio.wait_for(
                 asyncio.open_connection(self.host, self.port), self.timeout_s

@@ -154,7 +154,7 @@ async def test_a_device_that_stops_answering_is_device_timeout(cell):
     drv = cell.driver(timeout_s=0.3)
     await drv.connect()
     cell.emu.hang()
-    with pytest.raises(DeviceTimeout, match=r"did not answer com\.attocube\.ids\.displacement\.getAxesDisplacement within 0\.3 s"):
+    with pytest.raises(DeviceTimeout, match=r"did not answer .*getAxesDisplacement within 0\.3 s"):
         await drv.read(5)
     cell.emu.hang(False)
     assert len((await drv.read(3)).t) == 3

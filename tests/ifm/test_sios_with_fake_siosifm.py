@@ -101,7 +101,8 @@ async def test_values_in_nm_become_mm_on_the_output_word_rate_grid_with_fake_sio
     assert batch.ch3_mm == pytest.approx([0.0, -0.001, -0.002, -0.003])
     assert batch.status == [SIGNAL_OK] * 4
     assert before <= batch.t[0] <= after
-    assert [b - a for a, b in zip(batch.t, batch.t[1:])] == pytest.approx([1 / 500] * 3, abs=1e-6)  # epoch floats: ~0.2 µs resolution
+    steps = [b - a for a, b in zip(batch.t, batch.t[1:])]
+    assert steps == pytest.approx([1 / 500] * 3, abs=1e-6)  # epoch floats: ~0.2 µs resolution
 
     # a read blocks until the samples exist: 2 are queued, 3 more arrive later
     async def deliver_later():
