@@ -31,9 +31,10 @@ Inference (vectorised, ~1 s per 10 M samples after reading):
 4. transients are excluded: the first ``settle_s`` and the last ``tail_s`` of every
    dwell do not count; the captured value is the mean of the rest (also of the other
    channels and of the environment columns);
-5. the approach direction is the sign of the move into the dwell (the dwell's value
-   against the last moving block before it); a dwell at the very start of the file has
-   no approach and is dropped;
+5. the approach direction is the side the axis came from: the last block before the
+   dwell (and after the previous one) that lies more than ``approach_um`` away from the
+   dwell's value — the settling ring right before a dwell does not count; a dwell with
+   no such move (the very start of the file) has no approach and is dropped;
 6. the target is the nearest of ``targets_mm`` (within ``target_tolerance_mm``), or the
    dwell position rounded to ``target_resolution_mm`` (the seed's "rounded commanded
    location"); dwells not near a target, and positions visited fewer than twice in a
@@ -91,6 +92,7 @@ class LegacyOptions:
     min_dwell_s: float = 1.0
     settle_s: float = 0.5
     tail_s: float = 0.2
+    approach_um: float = 10.0
     pitch_baseline_mm: float | None = None
     yaw_baseline_mm: float | None = None
 
@@ -155,6 +157,8 @@ def options_from_header(header: Mapping[str, str], base: LegacyOptions | None = 
                 values[name] = tuple(float(x) for x in text.replace(";", ",").split(",") if x.strip())
             else:
                 values[name] = float(text)
+        except InputError:
+            raise
         except ValueError:
             raise InputError(f"header line '{name}': cannot read {text!r}", source=source) from None
     out = _replace(opts, values)
@@ -317,8 +321,11 @@ def infer_points(columns: Mapping[str, np.ndarray], options: LegacyOptions | Non
 
     csum = np.concatenate(([0.0], np.cumsum(x - x[0])))
     value = (csum[z] - csum[a]) / (z - a) + x[0]
-    prev = bmean[starts - 1]
-    up = value > prev
+    up, moved = _approach_directions(bmean, starts, ends[keep], value, opts.approach_um / 1000.0)
+    if not moved.all():
+        for i in np.flatnonzero(~moved)[:5]:
+            ignored.append(f"dwell at t={t[a[i]]:.3f} s: no move of {opts.approach_um:g} µm into it")
+        starts, a, z, value, up = starts[moved], a[moved], z[moved], value[moved], up[moved]
 
     other: dict[str, np.ndarray] = {}
     for name in ("ch1", "ch2", "ch3"):
@@ -339,6 +346,23 @@ def infer_points(columns: Mapping[str, np.ndarray], options: LegacyOptions | Non
     run = _runs(target, up)
     pts = make_points(target, run, up, (value - target) * 1000.0, extra, source=source)
     return LegacyImport(pts, opts, dict(header or {}), n, n_dwells, ignored)
+
+
+def _approach_directions(bmean: np.ndarray, starts: np.ndarray, ends: np.ndarray, value: np.ndarray,
+                         threshold_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Direction of the move into each dwell: the side of the last block before it (after
+    the previous dwell) that lies more than ``threshold_mm`` away — so the settling
+    oscillation just before a dwell does not decide the direction."""
+    up = np.zeros(starts.size, dtype=bool)
+    moved = np.zeros(starts.size, dtype=bool)
+    for k in range(starts.size):
+        lo = int(ends[k - 1]) if k else 0
+        seg = bmean[lo:int(starts[k])] - value[k]
+        far = np.flatnonzero(np.abs(seg) > threshold_mm)
+        if far.size:
+            moved[k] = True
+            up[k] = seg[far[-1]] < 0
+    return up, moved
 
 
 def _segment_means(v: np.ndarray, a: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -453,8 +477,8 @@ def synthesize_samples(captures: Sequence[Capture], *, rate_hz: float = 20.0, dw
 
     for c in captures:
         actual = c.target_mm + c.deviation_um / 1000.0
-        from_below = pos < actual
-        if from_below != c.up:
+        run_in = actual - pos if c.up else pos - actual
+        if run_in < overrun_mm:  # not enough travel from the right side: go out to the overrun first
             move(actual - overrun_mm if c.up else actual + overrun_mm)
             pieces.append(np.full(2, pos))  # the reversal: a stop too short to be a dwell
             pitch_pieces.append(np.full(2, pitch_now))
