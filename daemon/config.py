@@ -76,7 +76,9 @@ class AcsAxisConfig(_AxisCommon, tag="acs", tag_field="driver"):
     host: str
     port: Port = 701
     axis: Annotated[int, msgspec.Meta(ge=0)] = 0
-    timeout_s: Positive = 2.0
+    timeout_s: Positive = 2.0  # per command: a silent controller fails within this
+    home_buffer: Annotated[int, msgspec.Meta(ge=0)] | None = None  # ACSPL+ buffer with the homing routine; None: HOME command
+    home_label: str = "1"
 
 
 AxisConfig = SimAxisConfig | AcsAxisConfig
@@ -100,6 +102,7 @@ class AttocubeConfig(_Struct, tag="attocube", tag_field="driver"):
     host: str
     port: Port = 9090
     timeout_s: Positive = 2.0
+    sample_rate_hz: Positive = 100.0  # rate at which the driver polls positions
 
 
 class SiosConfig(_Struct, tag="sios", tag_field="driver"):
@@ -108,8 +111,7 @@ class SiosConfig(_Struct, tag="sios", tag_field="driver"):
     library_path: str
     connection: Literal["usb", "com", "network"] = "usb"
     address: str = ""  # COM port name or network address; empty for the first USB device
-    sample_rate_hz: Positive = 10_000.0
-    timeout_s: Positive = 2.0
+    sample_rate_hz: Positive = 1000.0
 
 
 InterferometerConfig = SimInterferometerConfig | AttocubeConfig | SiosConfig
@@ -179,11 +181,24 @@ def _path_of(msg: str) -> str:
     return msg
 
 
+def _axis_error(axes: dict) -> str | None:
+    for name, table in axes.items():
+        try:
+            msgspec.convert(table, AxisConfig, strict=False)
+        except msgspec.ValidationError as e:
+            return str(e).replace("- at `$", f"- at `$.axes.{name}", 1) if " - at `$" in str(e) else f"{e} - at `$.axes.{name}`"
+    return None
+
+
 def parse_config(raw: dict, source: str = "config") -> CellConfig:
+    raw = _default_drivers(raw)
     try:
-        cfg = msgspec.convert(_default_drivers(raw), CellConfig, strict=False)
+        cfg = msgspec.convert(raw, CellConfig, strict=False)
     except msgspec.ValidationError as e:
-        raise ConfigError(f"{source}: {_path_of(str(e))}") from None
+        msg = str(e)
+        if "$.axes[...]" in msg and isinstance(raw.get("axes"), dict):
+            msg = _axis_error(raw["axes"]) or msg  # msgspec does not name dict keys: find the axis
+        raise ConfigError(f"{source}: {_path_of(msg)}") from None
     if not cfg.axes:
         raise ConfigError(f"{source}: axes: at least one axis is needed")
     for name in cfg.axes:

@@ -90,7 +90,7 @@ def build_cell(config: CellConfig, clock: Clock | None = None) -> Cell:
             cell.motion[name] = drv
         elif isinstance(ax, AcsAxisConfig):
             cls = _load("axiscal.daemon.drivers.acs", "AcsMotionController", "acs")
-            cell.motion[name] = cls(ax.host, ax.port, ax.axis, ax.timeout_s)
+            cell.motion[name] = cls(ax.host, ax.port, ax.axis, ax.timeout_s, clock=clock, home_buffer=ax.home_buffer, home_label=ax.home_label)
         else:  # pragma: no cover - the config union is closed
             raise DriverUnavailable(f"axis {name}: unknown driver {type(ax).__name__}")
 
@@ -119,8 +119,8 @@ def build_cell(config: CellConfig, clock: Clock | None = None) -> Cell:
         cell.interferometer = drv
     elif isinstance(ic, AttocubeConfig):
         cls = _load("axiscal.daemon.drivers.attocube", "AttocubeInterferometer", "attocube")
-        cell.interferometer = cls(ic.host, ic.port)
+        cell.interferometer = cls(ic.host, ic.port, ic.timeout_s, sample_rate_hz=ic.sample_rate_hz, clock=clock)
     elif isinstance(ic, SiosConfig):
         cls = _load("axiscal.daemon.drivers.sios", "SiosInterferometer", "sios")
-        cell.interferometer = cls(ic.library_path, connection=ic.connection, address=ic.address)
+        cell.interferometer = cls(ic.library_path, connection=ic.connection, sample_rate_hz=ic.sample_rate_hz, address=ic.address, clock=clock)
     return cell
