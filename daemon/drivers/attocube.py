@@ -356,9 +356,9 @@ class AttocubeInterferometer:
 
     # -- requests -----------------------------------------------------------------------
 
-    async def _call(self, method: str, *params: Any) -> list[Any]:
+    async def _call(self, method: str, *params: Any, timeout_s: float | None = None) -> list[Any]:
         """A request whose non-zero error number is an error, explained in the device's words."""
-        result = await self._link.call(method, list(params))
+        result = await self._link.call(method, list(params), timeout_s)
         if _is_error_number(result[0]):
             text = await self._error_text(result[0])
             short = method.rsplit(".", 1)[-1]
@@ -368,9 +368,12 @@ class AttocubeInterferometer:
             )
         return result
 
-    async def request(self, method: str, *params: Any) -> list[Any]:
-        """Any vendor method by its full name; the ``result`` list (IdsError on a device error)."""
-        return await self._call(method, *params)
+    async def request(self, method: str, *params: Any, timeout_s: float | None = None) -> list[Any]:
+        """Any vendor method by its full name; the ``result`` list (IdsError on a device error).
+
+        ``timeout_s`` overrides the link's timeout for slow vendor calls.
+        """
+        return await self._call(method, *params, timeout_s=timeout_s)
 
     async def _value(self, method: str, *params: Any) -> Any:
         result = await self._call(method, *params)
@@ -401,9 +404,10 @@ class AttocubeInterferometer:
         await self.clear_error()
         await self._call(RESET_AXES)
 
-    async def clear_error(self) -> None:
-        """``resetError(false)``: clear displacement errors without the 14–20 s renormalisation."""
-        await self._call(RESET_ERROR, False)
+    async def clear_error(self, renormalise: bool = False) -> None:
+        """``resetError``: clear displacement errors; ``renormalise`` also re-fits the
+        Lissajous figure, which the vendor documents as taking 14–20 s (hence the long timeout)."""
+        await self._call(RESET_ERROR, renormalise, timeout_s=max(25.0, self._link.timeout_s) if renormalise else None)
 
     async def samples(self) -> AsyncIterator[SampleBatch]:
         """Batches of ``batch`` samples until :meth:`close`; ConnectionLost if the device goes away."""

@@ -14,7 +14,8 @@ environment's Edlén formula, evaluated at the ECU's own readings).
 Device behaviour modelled: a displacement error (beam break, over-speed) is latched until
 ``resetError`` and reported as the error number of every ``getAxesDisplacement``; during
 the break the IDS holds the last good value; the contrast of ``getAxisSignalQuality``
-drops to a few ‰. Fault switches for tests: :meth:`drop`, :meth:`hang`, :meth:`beam_loss`.
+drops to a few ‰. Fault switches for tests: :meth:`drop`, :meth:`hang`, :meth:`slow`,
+:meth:`beam_loss`.
 Several clients may be connected; they share one device.
 """
 
@@ -138,6 +139,7 @@ class IdsEmulator:
         self._writers: set[asyncio.StreamWriter] = set()
         self._handlers: set[asyncio.Task[None]] = set()
         self._hang = False
+        self._delay_s = 0.0
         now = clock.now()
         self._mode = MODE_RUNNING if running else MODE_IDLE
         self._running_at = now
@@ -199,6 +201,10 @@ class IdsEmulator:
         """Stop answering (requests are read and ignored) until ``hang(False)``."""
         self._hang = on
 
+    def slow(self, delay_s: float) -> None:
+        """Answer every request ``delay_s`` real seconds late (0: at once), in order."""
+        self._delay_s = max(0.0, float(delay_s))
+
     def beam_loss(self, duration_s: float) -> None:
         """Interrupt the beam for ``duration_s`` simulated seconds from now."""
         self.interferometer.interrupt_beam(duration_s)
@@ -237,7 +243,9 @@ class IdsEmulator:
                         continue
                     buffer = text[end:]
                     reply = self._handle(request)
-                    if reply is not None:
+                    if reply is not None and self._delay_s > 0:
+                        asyncio.get_running_loop().call_later(self._delay_s, self._send, writer, reply)
+                    elif reply is not None:
                         self._send(writer, reply)
                 await writer.drain()
         except (ConnectionError, OSError):

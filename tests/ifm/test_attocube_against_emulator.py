@@ -161,6 +161,17 @@ async def test_a_device_that_stops_answering_is_device_timeout(cell):
     await drv.close()
 
 
+async def test_a_late_reply_is_never_taken_for_the_next_one(cell, ids):
+    cell.emu.slow(0.5)
+    with pytest.raises(DeviceTimeout):
+        await ids.request("com.attocube.ids.system.getDeviceType", timeout_s=0.2)
+    # the stale getDeviceType reply lands while this request waits for its own
+    serial = await ids.request("com.attocube.system.getSerialNumber", timeout_s=3.0)
+    assert serial == [0, cell.emu.serial]
+    cell.emu.slow(0)
+    assert await ids.request("com.attocube.ids.system.getDeviceType") == [0, "IDS3010"]
+
+
 async def test_json_rpc_errors_become_driver_errors_with_the_device_message(ids):
     with pytest.raises(IdsError, match="Method not found: com.attocube.ids.nosuch") as unknown:
         await ids.request("com.attocube.ids.nosuch")
