@@ -1,0 +1,139 @@
+"""``axiscal analyze`` as a user runs it: a real subprocess, stdout/stderr and exit status."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import msgspec
+import pytest
+
+from axiscal.schemas import METRIC_KEYS
+from axiscal.schemas import CompensationTable as SchemaTable
+
+from . import reference as ref
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+CMD = [sys.executable, "-c", "from axiscal.clients.cli import main; main()", "analyze"]
+
+
+def run(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*CMD, *map(str, args)], capture_output=True, text=True, timeout=60)
+
+
+def example_rows() -> list[tuple]:
+    import csv
+
+    with open(EXAMPLES / "points-10x5.csv") as fh:
+        return [(float(r["target_mm"]), int(r["run"]), r["direction"],
+                 (float(r["actual_mm"]) - float(r["target_mm"])) * 1000) for r in csv.DictReader(fh)]
+
+
+def test_json_has_exactly_the_metric_keys_and_right_values() -> None:
+    p = run(EXAMPLES / "points-10x5.csv", "--json", "--pitch-baseline", "25", "--yaw-baseline", "25")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)
+    assert list(doc["metrics"]) == list(METRIC_KEYS)
+    want, _ = ref.iso(example_rows())
+    for k in METRIC_KEYS:
+        assert doc["metrics"][k] == pytest.approx(want[k], abs=1e-9)
+    assert len(doc["positions"]) == 10
+    assert {"target_mm", "mean_up_um", "s_down_um", "B_um", "R_um", "mean_up_plus_2s_um"} <= set(doc["positions"][0])
+    assert set(doc["vdi3441"]) == {"P", "Pa", "Ps", "Ps_mean", "U", "U_max"}
+    assert doc["environment"]["pressure_pa_min"] >= 98600
+    assert "pitch_range_urad" in doc["angles"]
+    # the example is the seed's kind of axis: E ≈ 20 µm, negative mean reversal ≈ −8 µm
+    assert 15 < doc["metrics"]["E"] < 25 and -10 < doc["metrics"]["B_mean"] < -6
+
+
+def test_unidirectional_json_has_only_up_keys() -> None:
+    p = run(EXAMPLES / "points-unidirectional.csv", "--json")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)
+    assert set(doc["metrics"]) == {"A_up", "E_up", "R_up"}
+
+
+def test_parquet_gives_the_same_numbers_as_csv() -> None:
+    a = json.loads(run(EXAMPLES / "points-10x5.csv", "--json").stdout)
+    b = json.loads(run(EXAMPLES / "points-10x5.parquet", "--json").stdout)
+    assert a["metrics"] == b["metrics"]
+
+
+def test_out_writes_results_data_and_compensation(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    p = run(EXAMPLES / "points-10x5.csv", "--out", out, "--directional", "--zero-at", "10")
+    assert p.returncode == 0, p.stderr
+    assert "Systematic deviation E" in p.stdout
+    names = sorted(x.name for x in out.iterdir())
+    assert names == sorted(["results.json", "data.json", "compensation.csv", "compensation.json",
+                            "compensation-acs.prg", "compensation-siemens-eec.ini", "compensation-fanuc.txt"])
+    results = json.loads((out / "results.json").read_text())
+    assert list(results["axis_parameters"]) == list(METRIC_KEYS)
+    assert "temperature_c_mean" in results["temperature_pressure_metrics"]
+    data = json.loads((out / "data.json").read_text())
+    assert len(data["processed"]["deviation_um"]) == 100
+    assert len(data["runs_data"]) == 10 and len(data["runs_data"][0]["deviations_um"]) == 10
+    assert len(data["results"]["up"]) == 10 and len(data["bi_result"]) == 10
+    table = data["correction_table"]
+    assert table["corrections_mm"][0] == 0.0 and "backlash_mm" in table
+    comp = msgspec.json.decode((out / "compensation.json").read_bytes(), type=SchemaTable)
+    assert comp.corrections_mm == pytest.approx(table["corrections_mm"])
+    assert "ERRORMAP1D 0, 0, 10.000000, 17.000000, AXISCAL_MAP" in (out / "compensation-acs.prg").read_text()
+
+
+def test_legacy_autodetected_and_forced() -> None:
+    a = run(EXAMPLES / "legacy-pendulum-6x3.csv", "--json")
+    assert a.returncode == 0, a.stderr
+    doc = json.loads(a.stdout)
+    assert doc["legacy"]["dwells"] == 36 and len(doc["positions"]) == 6
+    b = run(EXAMPLES / "legacy-pendulum-6x3.csv", "--json", "--legacy")
+    assert json.loads(b.stdout)["metrics"] == doc["metrics"]
+
+
+def write(tmp_path: Path, name: str, text: str | bytes) -> Path:
+    p = tmp_path / name
+    p.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return p
+
+
+HEADER = "target_mm,run,direction,actual_mm\n"
+OK_ROWS = "".join(f"{t},{r},{d},{t}.001\n" for t in (1, 2) for r in (1, 2) for d in ("up", "down"))
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "expect"),
+    [
+        ("missing.csv", "target_mm,direction,actual_mm\n1,up,1\n", "missing column 'run'"),
+        ("word.csv", HEADER + OK_ROWS + "3,1,sideways,3\n", "line 10, column 'direction': unknown direction 'sideways'"),
+        ("few.csv", HEADER + OK_ROWS + "3,1,up,3\n3,1,down,3\n3,2,down,3\n", "target 3 mm has 1 up approach"),
+        ("nan.csv", HEADER + "1,1,up,NaN\n" + OK_ROWS, "line 2, column 'actual_mm': NaN"),
+        ("empty.csv", "", "file is empty"),
+        ("binary.csv", b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe", "not a text"),
+        ("broken.parquet", b"PAR1\x00\x01garbage", "not a readable Parquet file"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(tmp_path: Path, name: str, content: str | bytes, expect: str) -> None:
+    p = run(write(tmp_path, name, content))
+    assert p.returncode == 2
+    assert p.stdout == ""
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert expect in lines[0] and name in lines[0]
+    assert "Traceback" not in p.stderr
+
+
+def test_missing_file_and_directory_exit_2(tmp_path: Path) -> None:
+    for target in (tmp_path / "nope.csv", tmp_path):
+        p = run(target)
+        assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_bad_options_exit_2(tmp_path: Path) -> None:
+    p = run(EXAMPLES / "points-10x5.csv", "--zero-at", "11")
+    assert p.returncode == 2 and "reference 11 mm is not a target" in p.stderr
+    p = run(EXAMPLES / "points-10x5.csv", "--pitch-baseline", "-1")
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+    p = run(EXAMPLES / "points-unidirectional.csv", "--directional")
+    assert p.returncode == 2 and "bidirectional" in p.stderr
