@@ -1,1 +1,42 @@
+"""Clients of a cell: the async Python API (:class:`Cell`), its blocking facade
+(:class:`SyncCell`), job-file loading, and the typed errors; the CLI lives in ``cli``.
 
+Imports here are light (msgspec, zenoh); nothing from the daemon or the evaluation.
+"""
+
+from .client import DEFAULT_ENDPOINT, FINAL_STATES, Cell, Subscription, client_config
+from .errors import (
+    BadReply,
+    ClientError,
+    ClientTimeout,
+    ControlRefused,
+    JobFileError,
+    JobRejected,
+    NoDaemon,
+    NotFound,
+    NoWorker,
+)
+from .jobfile import JobSource, load_job, read_job_file, request_from_dict
+from .sync import SyncCell
+
+__all__ = [
+    "BadReply",
+    "Cell",
+    "ClientError",
+    "ClientTimeout",
+    "ControlRefused",
+    "DEFAULT_ENDPOINT",
+    "FINAL_STATES",
+    "JobFileError",
+    "JobRejected",
+    "JobSource",
+    "NoDaemon",
+    "NoWorker",
+    "NotFound",
+    "Subscription",
+    "SyncCell",
+    "client_config",
+    "load_job",
+    "read_job_file",
+    "request_from_dict",
+]

@@ -1,0 +1,579 @@
+"""The async Python client of a cell: jobs, runs, results and live data over Zenoh.
+
+::
+
+    async with Cell.connect("tcp/127.0.0.1:7447", cell="cell1") as cell:
+        job_id = await cell.submit("examples/seed-pendulum-10x5.toml")
+        info = await cell.wait(job_id)
+        summary = await cell.results(info.run_id)
+
+The session runs in Zenoh *client* mode by default: a client-mode session is routed
+by the daemon's peer to every other peer on it (the analysis worker's artefacts), a
+peer-mode one is not. Zenoh calls back on its own threads; every callback hands its
+decoded message to the loop with ``call_soon_threadsafe``. Telemetry goes into bounded
+queues that drop the oldest message when a consumer falls behind; run events and
+results are never dropped.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import json
+import logging
+import time
+from collections.abc import Awaitable, Callable
+from typing import Any, Generic, TypeVar
+
+import msgspec
+import zenoh
+
+from axiscal.schemas import (
+    Accepted,
+    Artefact,
+    AxisState,
+    ControlReply,
+    EnvReading,
+    ErrorReply,
+    FieldError,
+    JobInfo,
+    JobList,
+    Keys,
+    LogRecord,
+    PointReplay,
+    Rejected,
+    ResultSummary,
+    RunEvent,
+    RunList,
+    RunStop,
+    SampleBatch,
+    SampleReplay,
+    encode,
+)
+from axiscal.schemas.codec import DecodeError, decode
+
+from .errors import (
+    BadReply,
+    ClientError,
+    ClientTimeout,
+    ControlRefused,
+    JobRejected,
+    NoDaemon,
+    NotFound,
+    NoWorker,
+)
+from .jobfile import JobSource, load_job
+
+log = logging.getLogger("axiscal.clients")
+
+T = TypeVar("T")
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: Job states after which nothing more happens to a job (``interrupted`` waits for a resume).
+FINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
+#: Default bound of a telemetry queue (messages; the oldest goes first).
+TELEMETRY_QUEUE = 256
+
+_MEDIA_TYPES = {"application/msgpack", "application/json", "text/json"}
+
+
+def client_config(
+    endpoints: list[str],
+    *,
+    mode: str = "client",
+    config_file: str | None = None,
+    extra: dict[str, Any] | None = None,
+) -> zenoh.Config:
+    """Zenoh config of a client session: explicit endpoints, no listener, no multicast scouting.
+
+    ``config_file``: a Zenoh JSON5 file to start from (TLS, user/password); the keys set
+    here override it.
+    """
+    cfg = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    cfg.insert_json5("mode", json.dumps(mode))
+    cfg.insert_json5("connect/endpoints", json.dumps(list(endpoints)))
+    cfg.insert_json5("listen/endpoints", json.dumps([]))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    for path, value in (extra or {}).items():
+        cfg.insert_json5(path, json.dumps(value))
+    return cfg
+
+
+def _zenoh_reason(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return text.split(" at /")[0].rstrip(". ")
+
+
+class Subscription(Generic[T]):
+    """Live messages of one key as an async iterator; ``close()`` (or leaving ``async with``) ends it.
+
+    ``maxlen`` None: every message is kept (run events). Otherwise the queue holds the
+    newest ``maxlen`` messages and ``dropped`` counts what a slow consumer missed.
+    """
+
+    def __init__(self, cell: "Cell", key: str, typ: Any, maxlen: int | None):
+        self.key = key
+        self.dropped = 0
+        self._cell = cell
+        self._loop = cell._loop
+        self._queue: collections.deque = collections.deque(maxlen=maxlen)
+        self._ready = asyncio.Event()
+        self._closed = False
+        self._decoder = msgspec.msgpack.Decoder(typ)
+        self._sub = cell.session.declare_subscriber(key, zenoh.handlers.Callback(self._on_sample, lambda: None))
+
+    # Zenoh thread
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = self._decoder.decode(sample.payload.to_bytes())
+        except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+            log.warning("undecodable message on %s: %s", sample.key_expr, exc)
+            return
+        try:
+            self._loop.call_soon_threadsafe(self._push, msg)
+        except RuntimeError:  # loop closed
+            pass
+
+    # loop
+    def _push(self, msg: Any) -> None:
+        if self._closed:
+            return
+        if self._queue.maxlen is not None and len(self._queue) == self._queue.maxlen:
+            self.dropped += 1
+        self._queue.append(msg)
+        self._ready.set()
+
+    def __aiter__(self) -> "Subscription[T]":
+        return self
+
+    async def __anext__(self) -> T:
+        while not self._queue:
+            if self._closed:
+                raise StopAsyncIteration
+            self._ready.clear()
+            await self._ready.wait()
+        return self._queue.popleft()
+
+    async def get(self, timeout: float | None = None) -> T:
+        """The next message; :class:`ClientTimeout` after ``timeout`` seconds."""
+        try:
+            return await asyncio.wait_for(self.__anext__(), timeout)
+        except asyncio.TimeoutError:
+            raise ClientTimeout(f"nothing on {self.key} within {timeout:g} s") from None
+        except StopAsyncIteration:
+            raise ClientError(f"subscription to {self.key} is closed") from None
+
+    def pending(self) -> list[T]:
+        """Take every message already queued without waiting."""
+        out = list(self._queue)
+        self._queue.clear()
+        return out
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._ready.set()
+        try:
+            self._sub.undeclare()
+        except Exception:  # noqa: BLE001 - the session is already gone
+            pass
+        self._cell._subs.discard(self)
+
+    async def __aenter__(self) -> "Subscription[T]":
+        return self
+
+    async def __aexit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class _Connect:
+    """``Cell.connect(...)`` works both as ``await`` and as ``async with``."""
+
+    def __init__(self, factory: Callable[[], Awaitable["Cell"]]):
+        self._factory = factory
+        self._cell: Cell | None = None
+
+    def __await__(self):
+        return self._factory().__await__()
+
+    async def __aenter__(self) -> "Cell":
+        self._cell = await self._factory()
+        return self._cell
+
+    async def __aexit__(self, *exc: Any) -> None:
+        if self._cell is not None:
+            await self._cell.close()
+
+
+class Cell:
+    """A connection to one cell. Make it with :meth:`connect`; close it with :meth:`close`."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, *, endpoint: str, timeout_s: float, client: str):
+        self.session = session
+        self.keys = keys
+        self.endpoint = endpoint
+        self.timeout_s = timeout_s
+        self.client = client
+        self._loop = asyncio.get_running_loop()
+        self._subs: set[Subscription] = set()
+        self._closed = False
+
+    # ---- connecting ----------------------------------------------------------------------
+    @classmethod
+    def connect(
+        cls,
+        endpoint: str | list[str] = DEFAULT_ENDPOINT,
+        *,
+        cell: str = "cell1",
+        prefix: str = "axiscal",
+        timeout_s: float = 5.0,
+        client: str = "axiscal-client",
+        mode: str = "client",
+        config_file: str | None = None,
+        require_daemon: bool = True,
+    ) -> _Connect:
+        """Open a session to the cell at ``endpoint`` and check the daemon is there.
+
+        Raises :class:`NoDaemon` within about ``timeout_s`` when nothing answers (no
+        session could be opened, or no daemon liveliness token for ``cell``).
+        ``timeout_s`` is also the default timeout of every query.
+        """
+        endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
+        shown = ", ".join(endpoints)
+
+        async def factory() -> Cell:
+            try:
+                keys = Keys(cell, prefix)
+                cfg = client_config(endpoints, mode=mode, config_file=config_file)
+            except (ValueError, zenoh.ZError) as exc:
+                raise ClientError(_zenoh_reason(exc)) from None
+            opening = asyncio.ensure_future(asyncio.to_thread(zenoh.open, cfg))
+            try:
+                session = await asyncio.wait_for(asyncio.shield(opening), timeout_s)
+            except asyncio.TimeoutError:
+                opening.add_done_callback(lambda f: f.exception() is None and f.result().close())
+                raise NoDaemon(shown, cell, f"no session within {timeout_s:g} s") from None
+            except zenoh.ZError as exc:
+                raise NoDaemon(shown, cell, _zenoh_reason(exc)) from None
+            self = cls(session, keys, endpoint=shown, timeout_s=timeout_s, client=client)
+            if require_daemon:
+                try:
+                    await self._wait_daemon(timeout_s)
+                except BaseException:
+                    await self.close()
+                    raise
+            return self
+
+        return _Connect(factory)
+
+    async def _wait_daemon(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not await self.daemon_alive(timeout_s=min(1.0, timeout_s)):
+            if time.monotonic() >= deadline:
+                raise NoDaemon(self.endpoint, self.keys.cell, f"no daemon liveliness token within {timeout_s:g} s")
+            await asyncio.sleep(0.1)
+
+    async def daemon_alive(self, timeout_s: float = 1.0) -> bool:
+        """Whether the daemon's liveliness token is up right now."""
+        return bool(await self._liveliness(self.keys.daemon_alive(), timeout_s))
+
+    async def workers(self, timeout_s: float = 1.0) -> list[str]:
+        """Ids of the analysis workers whose liveliness token is up."""
+        keys = await self._liveliness(self.keys.worker_alive("*"), timeout_s)
+        n = len(Keys.split(self.keys.base))
+        return sorted({Keys.split(k)[n + 1] for k in keys})
+
+    async def _liveliness(self, key: str, timeout_s: float) -> list[str]:
+        fut: asyncio.Future[list[str]] = self._loop.create_future()
+        found: list[str] = []
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                k = str(reply.ok.key_expr)
+                self._loop.call_soon_threadsafe(found.append, k)
+
+        def on_done() -> None:
+            self._loop.call_soon_threadsafe(lambda: fut.done() or fut.set_result(found))
+
+        self.session.liveliness().get(key, zenoh.handlers.Callback(on_reply, on_done), timeout=timeout_s)
+        return await fut
+
+    async def close(self) -> None:
+        """Undeclare every subscription and close the session (safe to call twice)."""
+        if self._closed:
+            return
+        self._closed = True
+        for sub in list(self._subs):
+            sub.close()
+        try:
+            await asyncio.to_thread(self.session.close)
+        except Exception:  # noqa: BLE001
+            pass
+
+    async def __aenter__(self) -> "Cell":
+        return self
+
+    async def __aexit__(self, *exc: Any) -> None:
+        await self.close()
+
+    # ---- queries -----------------------------------------------------------------------
+    async def _replies(self, selector: str, payload: bytes | None, timeout_s: float) -> list[tuple[bytes, str]]:
+        """Every reply (payload, encoding) of one query, gathered on the loop."""
+        if self._closed:
+            raise ClientError("the cell connection is closed")
+        fut: asyncio.Future[list[tuple[bytes, str]]] = self._loop.create_future()
+        got: list[tuple[bytes, str]] = []
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            try:
+                if reply.ok is not None:
+                    item = (reply.ok.payload.to_bytes(), str(reply.ok.encoding))
+                else:
+                    item = (reply.err.payload.to_bytes(), "error:" + str(reply.err.encoding))
+            except Exception:  # noqa: BLE001
+                return
+            self._loop.call_soon_threadsafe(got.append, item)
+
+        def on_done() -> None:
+            self._loop.call_soon_threadsafe(lambda: fut.done() or fut.set_result(got))
+
+        kw: dict[str, Any] = {"timeout": timeout_s}
+        if payload is not None:
+            kw["payload"] = payload
+            kw["encoding"] = zenoh.Encoding("application/msgpack")
+        self.session.get(selector, zenoh.handlers.Callback(on_reply, on_done), **kw)
+        return await fut
+
+    async def _query(self, selector: str, typ: Any, payload: bytes | None = None, timeout_s: float | None = None, *, what: str = "") -> Any:
+        """One reply of ``typ``; an ErrorReply becomes :class:`NotFound`, silence :class:`NoDaemon`."""
+        timeout = self.timeout_s if timeout_s is None else timeout_s
+        replies = await self._replies(selector, payload, timeout)
+        if not replies:
+            if not await self.daemon_alive():
+                raise NoDaemon(self.endpoint, self.keys.cell, "its liveliness token is gone")
+            raise ClientTimeout(f"no reply on {selector} within {timeout:g} s{what}")
+        data, _enc = replies[0]
+        try:
+            msg = decode(data, typ | ErrorReply)
+        except DecodeError as exc:
+            raise BadReply(f"unexpected reply on {selector}: {exc}", exc.errors) from None
+        if isinstance(msg, ErrorReply):
+            raise NotFound("; ".join(e.reason for e in msg.errors) or f"nothing at {selector}", msg.errors)
+        return msg
+
+    # ---- jobs --------------------------------------------------------------------------
+    async def submit(self, job: JobSource) -> str:
+        """Queue a job (Struct, dict, or TOML/JSON file path) → its job id.
+
+        Raises :class:`JobRejected` with every field error (found locally when the job
+        does not decode, or by the daemon), :class:`JobFileError` for an unreadable file.
+        """
+        request = load_job(job, client=self.client)
+        reply = await self._query(self.keys.jobs_submit(), Accepted | Rejected, encode(request))
+        if isinstance(reply, Rejected):
+            raise JobRejected(reply.errors)
+        return reply.job_id
+
+    async def submit_reply(self, job: JobSource) -> Accepted:
+        """Like :meth:`submit` but returns the whole :class:`Accepted` (queue position)."""
+        request = load_job(job, client=self.client)
+        reply = await self._query(self.keys.jobs_submit(), Accepted | Rejected, encode(request))
+        if isinstance(reply, Rejected):
+            raise JobRejected(reply.errors)
+        return reply
+
+    async def job(self, job_id: str) -> JobInfo:
+        """Status of one job; :class:`NotFound` for an unknown id."""
+        return await self._query(self.keys.job(_id(job_id, "job id")), JobInfo)
+
+    async def jobs(self) -> list[JobInfo]:
+        """Every job the daemon knows, oldest first."""
+        return (await self._query(self.keys.jobs(), JobList)).jobs
+
+    async def _control(self, job_id: str, action: str) -> ControlReply:
+        reply: ControlReply = await self._query(self.keys.job_control(_id(job_id, "job id"), action), ControlReply)
+        if not reply.ok:
+            if reply.state is None:
+                raise NotFound(reply.reason or f"no job {job_id!r}", [FieldError(field="job_id", reason=reply.reason)])
+            raise ControlRefused(reply)
+        return reply
+
+    async def cancel(self, job_id: str) -> ControlReply:
+        """Cancel a queued, running or paused job (a running test stops and halts the axis)."""
+        return await self._control(job_id, "cancel")
+
+    async def pause(self, job_id: str) -> ControlReply:
+        """Pause a running ISO test before its next move."""
+        return await self._control(job_id, "pause")
+
+    async def resume(self, job_id: str) -> ControlReply:
+        """Resume a paused test, or re-queue an interrupted one (it continues its run)."""
+        return await self._control(job_id, "resume")
+
+    async def wait(
+        self,
+        job_id: str,
+        timeout_s: float | None = None,
+        *,
+        poll_s: float = 0.25,
+        on_update: Callable[[JobInfo], Any] | None = None,
+    ) -> JobInfo:
+        """Wait until the job is done / failed / cancelled / interrupted → its final JobInfo.
+
+        ``info.run_id`` names the run of an ISO test. ``on_update`` sees every status
+        polled (progress). :class:`ClientTimeout` after ``timeout_s``.
+        """
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        stops = self.events("*")
+        try:
+            while True:
+                info = await self.job(job_id)
+                if on_update is not None:
+                    on_update(info)
+                if info.state in FINAL_STATES:
+                    return info
+                left = poll_s if deadline is None else min(poll_s, deadline - time.monotonic())
+                if left <= 0:
+                    raise ClientTimeout(f"job {job_id} is still {info.state} after {timeout_s:g} s")
+                try:  # wake early when a run stops
+                    ev = await asyncio.wait_for(stops.__anext__(), left)
+                    if not isinstance(ev, RunStop):
+                        stops.pending()
+                except (asyncio.TimeoutError, StopAsyncIteration):
+                    pass
+        finally:
+            stops.close()
+
+    # ---- runs --------------------------------------------------------------------------
+    async def runs(self) -> RunList:
+        """Every run in the daemon's journal."""
+        return await self._query(self.keys.runs(), RunList)
+
+    async def points(self, run_id: str) -> PointReplay:
+        """Replay of a run from the journal: its start document, every point, its stop."""
+        return await self._query(self.keys.run_points(_id(run_id, "run id")), PointReplay)
+
+    async def sample_windows(self, run_id: str) -> SampleReplay:
+        """The raw samples of every capture window and the env readings of a run."""
+        return await self._query(self.keys.run_samples(_id(run_id, "run id")), SampleReplay, timeout_s=max(self.timeout_s, 30.0))
+
+    async def results(self, run_id: str, timeout_s: float = 60.0) -> ResultSummary:
+        """The worker's result summary of a run, waiting up to ``timeout_s`` while it evaluates.
+
+        Listens on ``runs/<run>/result`` and asks the same key (a worker answers for runs
+        it evaluated earlier) until one arrives. :class:`NoWorker` when no worker is up,
+        :class:`ClientTimeout` when one is up but nothing came.
+        """
+        run_id = _id(run_id, "run id")
+        key = self.keys.run_result(run_id)
+        deadline = time.monotonic() + timeout_s
+        sub: Subscription[ResultSummary] = Subscription(self, key, ResultSummary, None)
+        self._subs.add(sub)
+        try:
+            while True:
+                got = sub.pending()
+                if got:
+                    return got[-1]
+                summary = await self._ask_result(key, min(2.0, max(0.1, deadline - time.monotonic())))
+                if summary is not None:
+                    return summary
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    if not await self.workers():
+                        raise NoWorker(f"no analysis worker is running on cell {self.keys.cell!r}; start one with 'axiscal worker'")
+                    raise ClientTimeout(f"no result for run {run_id} within {timeout_s:g} s")
+                try:
+                    return await sub.get(min(1.0, left))
+                except ClientTimeout:
+                    pass
+        finally:
+            sub.close()
+
+    async def _ask_result(self, key: str, timeout_s: float) -> ResultSummary | None:
+        for data, _enc in await self._replies(key, None, timeout_s):
+            try:
+                msg = decode(data, ResultSummary | ErrorReply)
+            except DecodeError:
+                continue
+            if isinstance(msg, ResultSummary):
+                return msg
+        return None
+
+    async def artefact(self, run_id: str, name: str, timeout_s: float = 30.0) -> bytes:
+        """The bytes of one artefact of a run (``report.pdf``, ``results.json``, …)."""
+        return (await self.artefact_info(run_id, name, timeout_s)).data
+
+    async def artefact_info(self, run_id: str, name: str, timeout_s: float = 30.0) -> Artefact:
+        """One artefact with its media type, size and SHA-256 (served by the analysis worker)."""
+        run_id, name = _id(run_id, "run id"), _id(name, "artefact name")
+        key = self.keys.run_artefact(run_id, name)
+        replies = await self._replies(key, None, timeout_s)
+        if not replies:
+            if not await self.workers():
+                raise NoWorker(f"no analysis worker is running on cell {self.keys.cell!r}; start one with 'axiscal worker'")
+            raise NotFound(f"run {run_id} has no artefact {name!r} (or it is not written yet)")
+        data, enc = replies[0]
+        media = enc.split(";")[0].strip().lower()
+        if media.startswith("error:") or media in _MEDIA_TYPES or not media or media == "zenoh/bytes":
+            try:
+                msg = decode(data, Artefact | ErrorReply)
+            except DecodeError:
+                msg = None
+            if isinstance(msg, ErrorReply):
+                raise NotFound("; ".join(e.reason for e in msg.errors) or f"no artefact {name!r}", msg.errors)
+            if isinstance(msg, Artefact):
+                return msg
+            if media.startswith("error:"):
+                raise NotFound(data.decode("utf-8", "replace")[:200] or f"no artefact {name!r}")
+        import hashlib
+
+        return Artefact(run_id=run_id, name=name, media_type=media or "application/octet-stream", size=len(data),
+                        sha256=hashlib.sha256(data).hexdigest(), data=data)
+
+    # ---- live data ------------------------------------------------------------------------
+    def _subscribe(self, key: str, typ: Any, maxlen: int | None) -> Subscription:
+        if self._closed:
+            raise ClientError("the cell connection is closed")
+        sub = Subscription(self, key, typ, maxlen)
+        self._subs.add(sub)
+        return sub
+
+    def events(self, run: str = "*") -> Subscription[RunEvent]:
+        """Run events (start, point, progress, paused, resumed, stop) — none dropped."""
+        return self._subscribe(self.keys.run_events(run), RunEvent, None)
+
+    def result_summaries(self, run: str = "*") -> Subscription[ResultSummary]:
+        """Result summaries as the worker publishes them — none dropped."""
+        return self._subscribe(self.keys.run_result(run), ResultSummary, None)
+
+    def axis_state(self, axis: str = "*", maxlen: int = TELEMETRY_QUEUE) -> Subscription[AxisState]:
+        """Axis feedback (~20 Hz); the oldest goes when the consumer lags."""
+        return self._subscribe(self.keys.axis_state(axis), AxisState, maxlen)
+
+    def environment(self, maxlen: int = TELEMETRY_QUEUE) -> Subscription[EnvReading]:
+        """Environment readings (~1 Hz)."""
+        return self._subscribe(self.keys.ifm_env(), EnvReading, maxlen)
+
+    def log(self, maxlen: int = TELEMETRY_QUEUE) -> Subscription[LogRecord]:
+        """Structured log records of the daemon and the worker."""
+        return self._subscribe(self.keys.log(), LogRecord, maxlen)
+
+    def samples(self, maxlen: int = TELEMETRY_QUEUE) -> Subscription[SampleBatch]:
+        """Interferometer sample batches (``seq`` shows gaps)."""
+        return self._subscribe(self.keys.ifm_samples(), SampleBatch, maxlen)
+
+
+def _id(value: str, what: str) -> str:
+    """Job / run / artefact ids become key chunks: refuse wildcards and slashes up front."""
+    value = str(value)
+    if not value or value == "*" or "/" in value or "*" in value:
+        raise NotFound(f"{what} {value!r} is not valid", [FieldError(field=what.replace(" ", "_"), reason="must be a plain id")])
+    try:
+        Keys().job(value)
+    except ValueError as exc:
+        raise NotFound(str(exc), [FieldError(field=what.replace(" ", "_"), reason=str(exc))]) from None
+    return value
+
+
+__all__ = ["Cell", "DEFAULT_ENDPOINT", "FINAL_STATES", "Subscription", "client_config"]

@@ -1,0 +1,81 @@
+"""Typed errors of the Python client: what went wrong, with the daemon's own reasons.
+
+Every error is a :class:`ClientError`; the ones caused by a request carry the
+:class:`~axiscal.schemas.FieldError` list the daemon (or the local decoder) gave, so a
+script or the CLI can show the field and the reason without parsing text.
+"""
+
+from __future__ import annotations
+
+from axiscal.schemas import ControlReply, FieldError
+
+
+def _join(errors: list[FieldError]) -> str:
+    return "; ".join(f"{e.field}: {e.reason}" if e.field not in ("", "$") else e.reason for e in errors)
+
+
+class ClientError(Exception):
+    """Base of every client error. ``errors``: the field-level reasons, when there are any."""
+
+    def __init__(self, message: str, errors: list[FieldError] | None = None):
+        self.errors: list[FieldError] = list(errors or [])
+        super().__init__(message)
+
+
+class NoDaemon(ClientError):
+    """Nothing answered as this cell's daemon (no session, or no liveliness token) in time."""
+
+    def __init__(self, endpoint: str, cell: str, detail: str = ""):
+        self.endpoint = endpoint
+        self.cell = cell
+        msg = f"no axiscal daemon for cell {cell!r} reachable at {endpoint}"
+        super().__init__(f"{msg} ({detail})" if detail else msg)
+
+
+class NoWorker(ClientError):
+    """No analysis worker is up on the cell, so results and artefacts cannot come."""
+
+
+class JobFileError(ClientError):
+    """A job file that cannot be read or parsed (missing, not TOML/JSON)."""
+
+
+class JobRejected(ClientError):
+    """The job was refused: by the daemon at submit, or by the local decoder before sending."""
+
+    def __init__(self, errors: list[FieldError], *, source: str = "daemon"):
+        self.source = source
+        super().__init__(f"job rejected: {_join(errors)}", errors)
+
+
+class NotFound(ClientError):
+    """The daemon or the worker knows no such job, run or artefact."""
+
+
+class ControlRefused(ClientError):
+    """cancel / pause / resume was refused (e.g. the job is already done). ``reply`` says why."""
+
+    def __init__(self, reply: ControlReply):
+        self.reply = reply
+        super().__init__(f"{reply.action} {reply.job_id}: refused ({reply.reason or reply.state})")
+
+
+class ClientTimeout(ClientError, TimeoutError):
+    """A wait ran out of time (the job or the result is still coming)."""
+
+
+class BadReply(ClientError):
+    """A reply that is not the message the contract promises (version skew, wrong peer)."""
+
+
+__all__ = [
+    "BadReply",
+    "ClientError",
+    "ClientTimeout",
+    "ControlRefused",
+    "JobFileError",
+    "JobRejected",
+    "NoDaemon",
+    "NoWorker",
+    "NotFound",
+]
