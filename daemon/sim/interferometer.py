@@ -20,7 +20,7 @@ import numpy as np
 
 from axiscal.daemon.clock import Clock, WallClock
 from axiscal.schemas import DeviceIdentity, EnvReading
-from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_OK
+from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_INVALID, SIGNAL_OK
 
 from . import noise
 from .axis import SimAxis
@@ -52,6 +52,7 @@ class _Window:
     t1: float
     channels: tuple[int, ...]
     magnitude_mm: float = 0.0
+    lose_count: bool = False
 
 
 class SimInterferometer:
@@ -85,7 +86,9 @@ class SimInterferometer:
         self.noise_nm = float(noise_nm)
         self.beam_sign = 1 if beam_sign >= 0 else -1
         self.identity = DeviceIdentity(role="interferometer", driver="sim", model=model, serial=serial, firmware="sim-1")
-        self._zero = np.zeros(3)
+        # zero history: (time, offsets); a sample uses the last zero at or before its time, so
+        # re-reading the past after a new zero gives the numbers it gave then
+        self._zeros: list[tuple[float, np.ndarray]] = [(-math.inf, np.zeros(3))]
         self._interruptions: list[_Window] = []
         self._spikes: list[_Window] = []
 
@@ -105,25 +108,40 @@ class SimInterferometer:
         line = c.position_mm + self.abbe_vertical_mm * pitch + self.abbe_horizontal_mm * yaw
         return line + self.pitch_baseline_mm * pitch, line, line + self.yaw_baseline_mm * yaw
 
+    def _zero_at(self, t: np.ndarray) -> np.ndarray:
+        """Zero offsets (3 × len(t)) in force at each time."""
+        times = np.array([z[0] for z in self._zeros])
+        idx = np.searchsorted(times, t, side="right") - 1
+        offs = np.stack([z[1] for z in self._zeros])  # (n_zeros, 3)
+        return offs[np.clip(idx, 0, len(self._zeros) - 1)].T
+
     def true_channels(self, t) -> np.ndarray:
         """Noise-free channel readings (mm) at ``t`` relative to the zero: for tests and diagnostics."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         raw = self._raw(t)
-        return np.stack([self.beam_sign * (raw[i] - self._zero[i]) for i in range(3)])
+        z = self._zero_at(t)
+        return np.stack([self.beam_sign * (raw[i] - z[i]) for i in range(3)])
 
     def zero(self) -> None:
         """Set all channels to zero at the current position (noise-free: the instrument averages)."""
         t = self.clock.now()
         raw = self._raw(np.array([t]))
-        self._zero = np.array([float(r[0]) for r in raw])
+        self._zeros.append((t, np.array([float(r[0]) for r in raw])))
+        if len(self._zeros) > 1000:
+            del self._zeros[1:500]
+
+    @property
+    def _zero(self) -> np.ndarray:
+        return self._zeros[-1][1]
 
     def samples_k(self, k: np.ndarray) -> SampleBlock:
         k = np.asarray(k, dtype=np.int64)
         t = self.time_of(k)
         raw = self._raw(t) if k.size else (np.empty(0),) * 3
+        z = self._zero_at(t)
         chans = []
         for i in range(3):
-            v = self.beam_sign * (raw[i] - self._zero[i])
+            v = self.beam_sign * (raw[i] - z[i])
             v = v + self.noise_nm * 1e-6 * noise.normal(self.seed, noise.STREAM_IFM[i], k)
             chans.append(v)
         status = np.full(k.shape, SIGNAL_OK, dtype=np.int64)
@@ -132,12 +150,22 @@ class SimInterferometer:
             if sel.any():
                 for ch in w.channels:
                     chans[ch - 1] = np.where(sel, chans[ch - 1] + w.magnitude_mm, chans[ch - 1])
-        for w in self._interruptions:
+        for n, w in enumerate(self._interruptions):
             sel = (t >= w.t0) & (t < w.t1)
             if sel.any():
                 status = np.where(sel, status | SIGNAL_BEAM_LOST, status)
                 for ch in w.channels:
                     chans[ch - 1] = np.where(sel, np.nan, chans[ch - 1])
+            if w.lose_count:
+                # the fringe count is gone: readings come back with an unknown offset, flagged
+                # invalid, until the next zero
+                healed = min((zt for zt, _ in self._zeros if zt >= w.t1), default=math.inf)
+                lost = (t >= w.t1) & (t < healed)
+                if lost.any():
+                    status = np.where(lost, status | SIGNAL_INVALID, status)
+                    jump = 1e-3 * (1.0 + 50.0 * noise.uniform(self.seed, noise.STREAM_PHASE, np.array([n]))[0])
+                    for ch in w.channels:
+                        chans[ch - 1] = np.where(lost, chans[ch - 1] + jump, chans[ch - 1])
         return SampleBlock(k=k, t=t, ch1=chans[0], ch2=chans[1], ch3=chans[2], status=status)
 
     def samples(self, t0: float, t1: float, step: int = 1) -> SampleBlock:
@@ -152,10 +180,14 @@ class SimInterferometer:
         return self.environment.reading(t)
 
     # ------------------------------------------------------------------ fault injection
-    def interrupt_beam(self, duration_s: float, at: float | None = None, channels: tuple[int, ...] = (1, 2, 3)) -> None:
-        """Block the beam(s) from ``at`` (default now) for ``duration_s``: status BEAM_LOST, readings NaN."""
+    def interrupt_beam(self, duration_s: float, at: float | None = None, channels: tuple[int, ...] = (1, 2, 3), lose_count: bool = False) -> None:
+        """Block the beam(s) from ``at`` (default now) for ``duration_s``: status BEAM_LOST, readings NaN.
+
+        ``lose_count``: afterwards the readings carry an unknown offset and status INVALID
+        until :meth:`zero` (what a homodyne counter does when the beam was really cut).
+        """
         t0 = self.clock.now() if at is None else float(at)
-        self._interruptions.append(_Window(t0, t0 + float(duration_s), tuple(channels)))
+        self._interruptions.append(_Window(t0, t0 + float(duration_s), tuple(channels), lose_count=lose_count))
 
     def inject_spike(self, magnitude_mm: float = 0.005, duration_s: float = 0.002, at: float | None = None, channels: tuple[int, ...] = (2,)) -> None:
         """A short disturbance the status word does not flag (vibration, air turbulence)."""

@@ -9,7 +9,7 @@ from axiscal.daemon.sim.axis import AxisModel, SimAxis
 from axiscal.daemon.sim.clock import ManualClock
 from axiscal.daemon.sim.environment import SimEnvironment
 from axiscal.daemon.sim.interferometer import SimInterferometer
-from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_OK
+from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_INVALID, SIGNAL_OK
 
 
 def cell(seed: int = 0, model: AxisModel | None = None, **kw):
@@ -138,3 +138,24 @@ def test_environment_drifts_slowly_around_the_workshop_values():
     assert np.all((632.80 < wl) & (wl < 632.84))
     again = SimEnvironment(ManualClock(), seed=1).reading(readings[10].time)
     assert again == readings[10]
+
+
+def test_a_cut_beam_that_loses_the_count_stays_invalid_until_zeroed():
+    clk, ax, ifm = cell()
+    ifm.zero()
+    t0 = clk.now()
+    ifm.interrupt_beam(0.2, at=t0 + 0.5, lose_count=True)
+    clk.advance(1.0)
+    before_rezero = ifm.samples(t0, t0 + 1.0)
+    after_cut = before_rezero.t >= t0 + 0.7
+    assert np.all(before_rezero.status[after_cut] & SIGNAL_INVALID)
+    assert abs(np.mean(before_rezero.ch2[after_cut])) > 5e-4  # the count jumped
+    ifm.zero()
+    clk.advance(1.0)
+    fresh = ifm.samples(t0 + 1.0 + 1e-3, t0 + 2.0)
+    assert np.all(fresh.status == SIGNAL_OK)
+    assert abs(np.mean(fresh.ch2)) < 1e-4
+    # the past reads as it did, despite the new zero
+    again = ifm.samples(t0, t0 + 1.0)
+    assert np.array_equal(again.status, before_rezero.status)
+    assert np.array_equal(again.ch2, before_rezero.ch2, equal_nan=True)
