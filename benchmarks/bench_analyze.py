@@ -56,7 +56,7 @@ def legacy_samples(path: Path, n_samples: int) -> int:
     rate = 10_000.0
     dwell = max(1.5, n_samples / rate / len(caps))
     s = synthesize_samples(caps, rate_hz=rate, dwell_s=dwell, velocity_mm_s=200.0, noise_um=0.02, seed=3)
-    n = min(n_samples, s["time_s"].size)
+    n = s["time_s"].size  # whole dwells: slightly more than asked
     df = pl.DataFrame({"time_s": s["time_s"][:n], "ch1": s["ch1"][:n], "ch2": s["ch2"][:n], "ch3": s["ch3"][:n],
                        "temperature_c": s["air_temp_c"][:n], "pressure_pa": s["pressure_pa"][:n],
                        "wavelength_nm": s["wavelength_nm"][:n]})

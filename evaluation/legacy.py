@@ -277,7 +277,7 @@ def infer_points(columns: Mapping[str, np.ndarray], options: LegacyOptions | Non
         raise InputError(f"only {n} samples", source=source)
     obs = np.asarray(columns[f"ch{opts.channel}"], dtype=np.float64)
     x = opts.datum_mm + opts.beam_sign * obs * scale
-    dt = float(np.median(np.diff(t)))
+    dt = float(np.median(np.diff(t[:100_001])))
     if not dt > 0:
         raise InputError("time does not increase", source=source)
     b = max(2, int(round(opts.block_s / dt)))
@@ -319,8 +319,7 @@ def infer_points(columns: Mapping[str, np.ndarray], options: LegacyOptions | Non
     if n_dwells == 0:
         raise InputError("no dwell found (is the time column in seconds and the unit right?)", source=source)
 
-    csum = np.concatenate(([0.0], np.cumsum(x - x[0])))
-    value = (csum[z] - csum[a]) / (z - a) + x[0]
+    value = _segment_means(x - x[0], a, z) + x[0]  # offset: keeps the sums exact to ~1e-12 mm
     up, moved = _approach_directions(bmean, starts, ends[keep], value, opts.approach_um / 1000.0)
     if not moved.all():
         for i in np.flatnonzero(~moved)[:5]:
@@ -366,11 +365,19 @@ def _approach_directions(bmean: np.ndarray, starts: np.ndarray, ends: np.ndarray
 
 
 def _segment_means(v: np.ndarray, a: np.ndarray, z: np.ndarray) -> np.ndarray:
-    finite = np.isfinite(v)
-    c = np.concatenate(([0.0], np.cumsum(np.where(finite, v, 0.0))))
-    k = np.concatenate(([0], np.cumsum(finite)))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return (c[z] - c[a]) / (k[z] - k[a])
+    """Mean of ``v[a_k:z_k]`` per dwell (ordered, non-overlapping), NaN-aware, one pass."""
+    idx = np.empty(2 * a.size, dtype=np.int64)
+    idx[0::2], idx[1::2] = a, z
+    if idx[-1] >= v.size:  # reduceat cannot take the end index; drop it, the last slice runs to the end
+        sums = np.add.reduceat(v, idx[:-1])[0::2]
+    else:
+        sums = np.add.reduceat(v, idx)[0::2]
+    out = sums / (z - a)
+    for k in np.flatnonzero(~np.isfinite(out)):
+        seg = v[a[k]:z[k]]
+        ok = np.isfinite(seg)
+        out[k] = float(seg[ok].mean()) if ok.any() else np.nan
+    return out
 
 
 def _assign_targets(value: np.ndarray, up: np.ndarray, opts: LegacyOptions, ignored: list[str],
