@@ -228,6 +228,9 @@ class SimAxis:
         self._events: list[_Event] = []
         self._event_seq = 0
         self.hung = False
+        self._memo: tuple | None = None
+        self._version = 0  # bumped on every history change (invalidates the memo)
+        self._t0_cache: tuple[int, np.ndarray] = (-1, np.zeros(0))
         first = _Segment(
             t0=self._t_origin - 1.0, pieces=hold(m.start_mm), enabled=False, origin=self._origin, cmap=None,
             target_u=None, settle_amp=0.0, c0=m.start_mm, rep0=0.0, rep1=0.0, moving=False,
@@ -304,10 +307,23 @@ class SimAxis:
 
     # ------------------------------------------------------------------ evaluation
     def _seg_index(self, t: np.ndarray) -> np.ndarray:
-        return np.clip(np.searchsorted(np.asarray(self._t0s), t, side="right") - 1, 0, len(self._segs) - 1)
+        if self._t0_cache[0] != self._version:
+            self._t0_cache = (self._version, np.asarray(self._t0s))
+        return np.clip(np.searchsorted(self._t0_cache[1], t, side="right") - 1, 0, len(self._segs) - 1)
 
     def _eval(self, t) -> _Eval:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if t.size == 1:
+            # a status poll asks for the same instant several times: evaluate once per history state
+            key = (float(t[0]), self._version)
+            if self._memo is not None and self._memo[0] == key:
+                return self._memo[1]
+            out = self._eval_many(t)
+            self._memo = (key, out)
+            return out
+        return self._eval_many(t)
+
+    def _eval_many(self, t: np.ndarray) -> _Eval:
         idx = self._seg_index(t)
         out = [np.empty_like(t) for _ in range(7)]
         m = self.model
@@ -417,12 +433,15 @@ class SimAxis:
         while len(self._segs) > 1 and self._segs[-1].t0 > seg.t0:
             self._segs.pop()
             self._t0s.pop()
+            self._events = [e for e in self._events if not (e.kind in ("hard_limit", "position_error") and e.t > seg.t0)]
         self._segs.append(seg)
         self._t0s.append(seg.t0)
+        self._version += 1
         horizon = seg.t0 - self.HISTORY_S
         while len(self._segs) > 2 and self._segs[1].t0 < horizon:
             self._segs.pop(0)
             self._t0s.pop(0)
+        self._version += 1
 
     def _active_map(self) -> _Map | None:
         return self._map if self._map_on else None

@@ -6,6 +6,8 @@ on its own and two runs with the same seed agree bit for bit.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -24,6 +26,7 @@ def _mix(x: np.ndarray) -> np.ndarray:
     return x
 
 
+@functools.lru_cache(maxsize=256)
 def _key(seed: int, stream: int) -> np.uint64:
     with np.errstate(over="ignore"):
         k = _mix(np.array([np.uint64(seed & 0xFFFFFFFFFFFFFFFF)], dtype=np.uint64))[0]
