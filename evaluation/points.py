@@ -417,3 +417,38 @@ def _nonempty(cols: dict[str, np.ndarray], source: str, n: int | None = None) ->
     if not cols or (n is not None and n == 0) or any(len(v) == 0 for v in cols.values()):
         raise InputError("no data rows", source=source)
     return cols
+
+
+def points_from_captured(captured: Sequence[Any], *, source: str = "") -> Points:
+    """Points from the daemon's ``CapturedPoint`` records (``axiscal.schemas.runs``; duck-typed).
+
+    Takes ``deviation_um`` as the daemon computed it (beam sign applied), the channel
+    means as ``ch1_mm..ch3_mm``, the mean of the air and material temperature sensors,
+    pressure, humidity, wavelength, pitch/yaw when present and ``t_capture`` as ``time_s``.
+    """
+    if not captured:
+        raise InputError("no captured points", source=source)
+
+    def mean_or_nan(values: Sequence[float]) -> float:
+        return float(sum(values) / len(values)) if values else math.nan
+
+    n = len(captured)
+    extra: dict[str, np.ndarray] = {name: np.full(n, np.nan) for name in (
+        "ch1_mm", "ch2_mm", "ch3_mm", "air_temp_c", "pressure_pa", "humidity_pct", "wavelength_nm",
+        "material_temp_c", "pitch_urad", "yaw_urad", "time_s")}
+    for i, p in enumerate(captured):
+        for k, ch in enumerate(p.channels[:3]):
+            extra[f"ch{k + 1}_mm"][i] = ch.mean_mm
+        env = p.env
+        extra["air_temp_c"][i] = mean_or_nan(env.air_temp_c)
+        extra["material_temp_c"][i] = mean_or_nan(env.material_temp_c)
+        extra["pressure_pa"][i] = env.pressure_pa
+        extra["humidity_pct"][i] = env.humidity_pct
+        extra["wavelength_nm"][i] = env.wavelength_nm
+        extra["pitch_urad"][i] = math.nan if p.pitch_urad is None else p.pitch_urad
+        extra["yaw_urad"][i] = math.nan if p.yaw_urad is None else p.yaw_urad
+        extra["time_s"][i] = p.t_capture
+    extra = {k: v for k, v in extra.items() if np.isfinite(v).any()}
+    return make_points([p.target_mm for p in captured], [p.run for p in captured],
+                       [p.direction == "up" for p in captured], [p.deviation_um for p in captured], extra,
+                       source=source)
