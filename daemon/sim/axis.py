@@ -338,7 +338,6 @@ class SimAxis:
             ref, vel, acc = s.pieces.evaluate(tau)
             if s.enabled:
                 fe = -(m.following_kv_s * vel + m.following_ka_s2 * acc)
-                fev = -(m.following_ka_s2 * acc)  # derivative of the velocity part is small; keep the a-part's slope out
                 after = tau - s.pieces.duration
                 on = after > 0
                 env = np.where(on, s.settle_amp * np.exp(-sig * np.clip(after, 0, None)), 0.0)
@@ -347,7 +346,7 @@ class SimAxis:
                 k = np.floor(t[sel] * 20000.0).astype(np.int64)
                 jit = m.servo_jitter_um * 1e-3 * noise.normal(self.seed, noise.STREAM_JITTER + 100 * self.index, k)
                 motor = ref + fe + osc + jit
-                mvel = vel + oscv + 0 * fev
+                mvel = vel + oscv
             else:
                 motor = ref.copy()
                 mvel = np.zeros_like(ref)
@@ -499,7 +498,7 @@ class SimAxis:
 
     def _check_hard_limits(self, seg: _Segment) -> None:
         lo, hi = self.model.hard_limits_mm
-        p0, p1 = seg.pieces.start, seg.pieces.end
+        p1 = seg.pieces.end
         for bound, bit, crossed in ((hi, Fault.RIGHT_LIMIT, p1 > hi), (lo, Fault.LEFT_LIMIT, p1 < lo)):
             if not crossed:
                 continue
@@ -512,7 +511,6 @@ class SimAxis:
                 else:
                     a = mid
             self._push_event(seg.t0 + b, "hard_limit", bit)
-            _ = p0
 
     # ------------------------------------------------------------------ commands
     def enable(self) -> None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from axiscal.daemon.clock import Clock, WallClock
+from axiscal.daemon.clock import Clock
 from axiscal.schemas import DeviceIdentity, EnvReading
 from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_INVALID, SIGNAL_OK
 
