@@ -19,6 +19,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "worker": ("axiscal.clients.cli.worker:worker", "Run the analysis worker (Parquet, results, plots, PDF)."),
     "report": ("axiscal.clients.cli.report:report", "Regenerate a run's results and certificate from its stored data."),
     "demo": ("axiscal.clients.cli.demo:demo", "Start a simulated cell, run the seed's test program, print the figures."),
+    "submit": ("axiscal.clients.cli.submit:submit", "Submit a job file (TOML/JSON) to a cell; --wait follows it to the end."),
+    "status": ("axiscal.clients.cli.control:status", "Show a job's status, or the cell's (daemon, workers, axes, active jobs)."),
+    "jobs": ("axiscal.clients.cli.control:jobs", "List the jobs a cell's daemon knows."),
+    "cancel": ("axiscal.clients.cli.control:cancel", "Cancel a queued, running or paused job."),
+    "pause": ("axiscal.clients.cli.control:pause", "Pause a running ISO test before its next move."),
+    "resume": ("axiscal.clients.cli.control:resume", "Resume a paused or interrupted job."),
+    "results": ("axiscal.clients.cli.control:results", "Show a run's ISO 230-2 / VDI 3441 results."),
+    "fetch": ("axiscal.clients.cli.control:fetch", "Download an artefact of a run (report.pdf, results.json, ...)."),
+    "watch": ("axiscal.clients.cli.watch:watch", "Live terminal view: progress, ETA, axis, last point, environment, log."),
 }
 
 

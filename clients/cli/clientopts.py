@@ -1,0 +1,121 @@
+"""What every client command shares: the cell options, the exit statuses, the error lines.
+
+Exit statuses of the client commands (also in each command's --help):
+
+* 0 — done (for ``submit --wait``: the run finished ok)
+* 1 — the cell said no or the job did not end well (failed, aborted, interrupted,
+  a refused cancel/pause/resume, a wait that timed out)
+* 2 — bad input: unreadable or invalid job file, rejected job, unknown job/run/artefact
+* 3 — no daemon (or, for results/artefacts, no analysis worker) reachable in time
+
+A client error is one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import sys
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
+from typing import Any
+
+import click
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_UNREACHABLE = 3
+
+EXIT_HELP = (
+    "Exit status: 0 ok; 1 job failed/aborted/interrupted or action refused; "
+    "2 bad input, rejected job or unknown id; 3 no daemon (or worker) reachable."
+)
+
+
+@dataclass(frozen=True)
+class CellTarget:
+    """Where the cell is, as the user gave it on the command line."""
+
+    endpoint: str
+    cell: str
+    prefix: str
+    timeout_s: float
+    zenoh_config: str | None = None
+
+    def connect(self, **kw: Any):
+        from axiscal.clients import Cell
+
+        return Cell.connect(self.endpoint, cell=self.cell, prefix=self.prefix, timeout_s=self.timeout_s,
+                            client=kw.pop("client", "axiscal-cli"), config_file=self.zenoh_config, **kw)
+
+
+def cell_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Add --connect/--cell/--prefix/--timeout/--zenoh-config; pass them as ``target``."""
+
+    @click.option("--zenoh-config", type=click.Path(dir_okay=False, exists=True), envvar="AXISCAL_ZENOH_CONFIG",
+                  help="Zenoh JSON5 config to start from (TLS, user/password).")
+    @click.option("--timeout", "timeout_s", type=click.FloatRange(min=0.1), default=5.0, show_default=True,
+                  help="Seconds to reach the daemon and for each query.")
+    @click.option("--prefix", default="axiscal", show_default=True, envvar="AXISCAL_PREFIX", help="Key prefix of the cell's bus.")
+    @click.option("--cell", default="cell1", show_default=True, envvar="AXISCAL_CELL", help="Cell name.")
+    @click.option("--connect", "endpoint", default="tcp/127.0.0.1:7447", show_default=True, envvar="AXISCAL_CONNECT",
+                  metavar="ENDPOINT", help="Zenoh endpoint of the cell's daemon.")
+    @functools.wraps(fn)
+    def wrapper(*args: Any, endpoint: str, cell: str, prefix: str, timeout_s: float, zenoh_config: str | None, **kw: Any):
+        return fn(*args, target=CellTarget(endpoint, cell, prefix, timeout_s, zenoh_config), **kw)
+
+    return wrapper
+
+
+def fail(message: str, code: int) -> None:
+    click.echo(f"axiscal: {message}", err=True)
+    sys.exit(code)
+
+
+def run(main: Awaitable[int | None], *, interrupt_code: int = 130) -> None:
+    """Run a command's coroutine; map every client error to one stderr line and its status."""
+    from axiscal.clients import (
+        ClientError,
+        ClientTimeout,
+        ControlRefused,
+        JobFileError,
+        JobRejected,
+        NoDaemon,
+        NotFound,
+        NoWorker,
+    )
+
+    try:
+        code = asyncio.run(main)
+    except KeyboardInterrupt:
+        sys.exit(interrupt_code)
+    except JobRejected as exc:
+        head = "job rejected by the daemon" if exc.source == "daemon" else "invalid job"
+        reasons = [f"{e.field}: {e.reason}" if e.field not in ("", "$") else e.reason for e in exc.errors]
+        if len(reasons) == 1:
+            click.echo(f"axiscal: {head}: {reasons[0]}", err=True)
+        else:
+            click.echo(f"axiscal: {head}:", err=True)
+            click.echo("\n".join(f"  {r}" for r in reasons), err=True)
+        sys.exit(EXIT_USAGE)
+    except (JobFileError, NotFound) as exc:
+        fail(str(exc), EXIT_USAGE)
+    except (NoDaemon, NoWorker) as exc:
+        fail(str(exc), EXIT_UNREACHABLE)
+    except (ControlRefused, ClientTimeout) as exc:
+        fail(str(exc), EXIT_FAILED)
+    except ClientError as exc:
+        fail(str(exc), EXIT_FAILED)
+    sys.exit(code or EXIT_OK)
+
+
+def json_out(msg: Any) -> None:
+    """One JSON object on stdout (a Struct or builtins), newline-terminated."""
+    import msgspec
+
+    sys.stdout.buffer.write(msgspec.json.encode(msgspec.to_builtins(msg) if isinstance(msg, msgspec.Struct) else msg) + b"\n")
+    sys.stdout.flush()
+
+
+__all__ = ["CellTarget", "EXIT_FAILED", "EXIT_HELP", "EXIT_OK", "EXIT_UNREACHABLE", "EXIT_USAGE", "cell_options", "fail", "json_out", "run"]

@@ -1,0 +1,100 @@
+"""``axiscal submit JOB [--wait] [--json]``: queue a job file on a cell (and follow it)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from .clientopts import EXIT_FAILED, EXIT_HELP, EXIT_OK, CellTarget, cell_options, json_out, run
+
+
+@click.command(epilog=EXIT_HELP)
+@click.argument("job_file", metavar="JOB", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--wait", "wait", is_flag=True, help="Follow the job to its end (progress on stderr); exit 0 only if it finished ok.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print JSON on stdout: the job id (without --wait) or the run's result summary (metrics as `axiscal analyze --json`).")
+@click.option("--client", "client_name", default="axiscal-cli", show_default=True, help="Who submits (recorded with the job).")
+@click.option("--max-wait", type=click.FloatRange(min=0, min_open=True), default=None, metavar="SECONDS",
+              help="With --wait: give up after this long (exit 1); default: wait as long as it takes.")
+@click.option("--results-timeout", type=click.FloatRange(min=0, min_open=True), default=120.0, show_default=True, metavar="SECONDS",
+              help="With --wait: how long to wait for the analysis worker's result after the run.")
+@cell_options
+def submit(job_file: Path, wait: bool, as_json: bool, client_name: str, max_wait: float | None,
+           results_timeout: float, target: CellTarget) -> None:
+    """Submit the job in JOB (a TOML or JSON file) and print its job id.
+
+    A job file is the job itself (top-level ``kind = "iso230-2"`` with a [program]
+    table, or ``kind = "home"``, ``"move"``, ``"zero-interferometer"``,
+    ``"apply-compensation"``) or a whole request with a [job] table. See examples/.
+    The file is checked before anything is sent; the daemon checks it again against the
+    cell (axes, soft limits) and every problem is listed with its field.
+    """
+    run(_submit(job_file, wait, as_json, max_wait, results_timeout, target, client_name))
+
+
+async def _submit(job, wait: bool, as_json: bool, max_wait: float | None, results_timeout: float, target: CellTarget, client: str) -> int:
+    from axiscal.clients import ClientError, NoWorker, load_job
+    from axiscal.schemas import IsoTestJob
+
+    request = load_job(job, client=client)  # a missing file fails here, before connecting
+    async with target.connect(client=client) as cell:
+        accepted = await cell.submit_reply(request)
+        job_id = accepted.job_id
+        if not wait:
+            if as_json:
+                json_out(accepted)
+            else:
+                click.echo(job_id)
+            return EXIT_OK
+        click.echo(f"job {job_id} queued (position {accepted.position})", err=True)
+        info = await _follow(cell, job_id, max_wait)
+        ok = info.state == "done"
+        is_test = isinstance(request.job, IsoTestJob)
+        if not ok:
+            click.echo(f"axiscal: job {job_id} {info.state}" + (f": {info.reason}" if info.reason else ""), err=True)
+            if as_json:
+                json_out(info)
+            return EXIT_FAILED
+        if not is_test or info.run_id is None:
+            if as_json:
+                json_out(info)
+            else:
+                click.echo(f"job {job_id} done" + (f": {info.reason}" if info.reason else ""))
+            return EXIT_OK
+        click.echo(f"run {info.run_id} finished ok; waiting for the analysis", err=True)
+        try:
+            summary = await cell.results(info.run_id, timeout_s=results_timeout)
+        except (NoWorker, ClientError) as exc:
+            if as_json:
+                raise
+            click.echo(f"axiscal: run {info.run_id} finished ok, but no results: {exc}", err=True)
+            click.echo(info.run_id)
+            return EXIT_OK
+        if as_json:
+            json_out(summary)
+        else:
+            from .show import print_stdout, summary_table
+
+            print_stdout(summary_table(summary))
+        return EXIT_OK
+
+
+async def _follow(cell, job_id: str, max_wait: float | None):
+    """Wait for the job; a rich progress bar on stderr when it is a terminal."""
+    if not sys.stderr.isatty():
+        return await cell.wait(job_id, max_wait)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    console = Console(stderr=True)
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("points"),
+                  TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console, transient=False) as bar:
+        task = bar.add_task(f"{job_id} queued", total=None)
+
+        def update(info) -> None:
+            bar.update(task, description=f"{job_id} {info.state}", completed=info.points_done,
+                       total=info.points_total or None)
+
+        return await cell.wait(job_id, max_wait, on_update=update)
