@@ -13,7 +13,8 @@ Axis figures:
 * U = mean |U_j| (mean reversal span), U_max = max |U_j|
 * Ps = max Ps_j (maximum position scatter), Ps_mean = mean Ps_j
 * Pa = max x̄_j − min x̄_j (position deviation)
-* P = Pa + Ps (position uncertainty)
+* P = max(x̄_j + Ps_j/2) − min(x̄_j − Ps_j/2) (position uncertainty: the envelope of the
+  scatter bands along the travel, the VDI counterpart of ISO's A; never more than Pa + Ps)
 
 For a unidirectional test there is no reversal: U and U_max are absent, s̄_j = s_j and
 Ps_j = 6 s_j, x̄_j is that direction's mean.
@@ -58,7 +59,8 @@ def evaluate_vdi3441(iso: IsoResult) -> VdiResult:
         ps = 6.0 * s_mean
         x = pos[f"mean_{d}_um"]
     pa = float(np.max(x) - np.min(x))
-    metrics = {"P": pa + float(np.max(ps)), "Pa": pa, "Ps": float(np.max(ps)), "Ps_mean": float(np.mean(ps))}
+    p = float(np.max(x + ps / 2.0) - np.min(x - ps / 2.0))
+    metrics = {"P": p, "Pa": pa, "Ps": float(np.max(ps)), "Ps_mean": float(np.mean(ps))}
     if u is not None:
         metrics["U"] = float(np.mean(np.abs(u)))
         metrics["U_max"] = float(np.max(np.abs(u)))

@@ -67,4 +67,5 @@ def vdi(rows):
     xs = [pos[t]["mean"] for t in targets]
     pa = max(xs) - min(xs)
     return {"U": sum(abs(x) for x in u) / len(u), "U_max": max(abs(x) for x in u), "Ps": max(ps),
-            "Ps_mean": sum(ps) / len(ps), "Pa": pa, "P": pa + max(ps)}
+            "Ps_mean": sum(ps) / len(ps), "Pa": pa,
+            "P": max(x + p / 2 for x, p in zip(xs, ps)) - min(x - p / 2 for x, p in zip(xs, ps))}

@@ -31,7 +31,9 @@ def test_vdi_hand_worked() -> None:
     assert v["Ps"] == pytest.approx(13.0, abs=TOL)
     assert v["Ps_mean"] == pytest.approx(8.0 + S3, abs=TOL)
     assert v["Pa"] == pytest.approx(2.5, abs=TOL)
-    assert v["P"] == pytest.approx(15.5, abs=TOL)
+    # envelope: max(3 + 6.5, 3.5 + 3 + 1.5√3, 1 + 2.5) − min(3 − 6.5, 0.5 − 1.5√3, 1 − 2.5) = 9.5 + 3.5
+    assert v["P"] == pytest.approx(13.0, abs=TOL)
+    assert v["P"] <= v["Pa"] + v["Ps"] + TOL
 
 
 @pytest.mark.parametrize("seed", range(3))
