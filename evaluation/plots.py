@@ -216,7 +216,7 @@ def plot_environment(env: Mapping[str, np.ndarray] | None, t0: float | None = No
     start = float(t0) if t0 is not None else float(t[0])
     minutes = (t - start) / 60.0
     fig = _figure()
-    ax = fig.add_axes((0.085, 0.14, 0.70, 0.80))
+    ax = fig.add_axes((0.105, 0.14, 0.76, 0.72))
     lines = []
     for col, label, color in (("air_temp_c", "air temperature", "#1f77b4"),
                               ("material_temp_c", "material temperature", "#2ca02c")):
@@ -238,8 +238,8 @@ def plot_environment(env: Mapping[str, np.ndarray] | None, t0: float | None = No
         ax2.ticklabel_format(axis="y", useOffset=False, style="plain")
     if not lines:
         return None
-    ax.legend(handles=lines, fontsize=6.5, loc="upper left", bbox_to_anchor=(1.13, 1.0), frameon=False,
-              borderaxespad=0.0)
+    ax.legend(handles=lines, fontsize=6.5, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=len(lines),
+              frameon=False, borderaxespad=0.0)
     return fig
 
 

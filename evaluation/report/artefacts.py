@@ -1,0 +1,200 @@
+"""Every artefact of a run, from its stored Parquet: the one code path of the worker and
+of ``axiscal report``, so regenerating years later gives the same numbers.
+
+Order of writing: ``results.json``, ``data.json`` and the compensation files (by the
+engine's :func:`~axiscal.evaluation.outputs.write_outputs`, exactly what ``axiscal
+analyze --out`` writes), the plots, ``report.html``, ``report.pdf`` and — last — the
+manifest ``artefacts.json``. The manifest is the completion marker: a run directory
+without it (a worker killed half-way) is redone from the start.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from ..analysis import Analysis, analyze
+from ..errors import InputError
+from ..outputs import OUTPUT_FILES, write_outputs
+from ..plots import PLOT_FILES, PLOT_KINDS, render_plots
+from .context import certificate_context
+from .render import render_html, write_pdf
+from .rundata import POINTS_FILE, STORE_FILES, RunData, analysis_options, load_run
+
+MANIFEST = "artefacts.json"
+REPORT_HTML = "report.html"
+REPORT_PDF = "report.pdf"
+MANIFEST_FORMAT = "axiscal.artefacts"
+
+MEDIA_TYPES = {
+    ".pdf": "application/pdf",
+    ".png": "image/png",
+    ".json": "application/json",
+    ".csv": "text/csv",
+    ".html": "text/html",
+    ".parquet": "application/vnd.apache.parquet",
+    ".prg": "text/plain",
+    ".ini": "text/plain",
+    ".txt": "text/plain",
+}
+
+
+def software_version() -> str:
+    try:
+        return f"axiscal {version('axiscal')}"
+    except PackageNotFoundError:  # pragma: no cover - a bare checkout
+        return "axiscal (unknown version)"
+
+
+def media_type(name: str) -> str:
+    return MEDIA_TYPES.get(Path(name).suffix.lower(), "application/octet-stream")
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+@dataclass(slots=True, eq=False)
+class BuildResult:
+    """What was made for one run. ``error`` is set (and ``analysis`` None) when the data
+    cannot be evaluated — too few runs in an aborted test, say; the store is kept."""
+
+    run: RunData
+    out_dir: Path
+    names: list[str]
+    manifest: dict[str, Any]
+    analysis: Analysis | None = None
+    error: str | None = None
+    plots: dict[str, Path] = field(default_factory=dict)
+
+
+def parse_plots(text: str | Sequence[str] | None) -> list[str] | None:
+    """``"bidirectional,runs"`` → kinds; ``"none"``/``""`` → no plots; None → the program's choice."""
+    if text is None:
+        return None
+    items = [t.strip() for t in (text.split(",") if isinstance(text, str) else text)]
+    items = [t for t in items if t]
+    if items in ([], ["none"]):
+        return []
+    if items == ["all"]:
+        return list(PLOT_KINDS)
+    bad = [t for t in items if t not in PLOT_KINDS]
+    if bad:
+        raise InputError(f"unknown plot {bad[0]!r} (choose from {', '.join(PLOT_KINDS)}, all or none)")
+    return list(dict.fromkeys(items))
+
+
+def results_meta(run: RunData, sw: str) -> dict[str, Any]:
+    start = run.start
+    prog = run.program
+    return {
+        "run_id": run.run_id,
+        "job_id": start.get("job_id", ""),
+        "cell": start.get("cell", ""),
+        "axis": prog.get("axis", ""),
+        "status": (run.stop or {}).get("status", ""),
+        "input": POINTS_FILE,
+        "input_sha256": run.input_sha256,
+        "software_version": sw,
+    }
+
+
+def build_artefacts(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str] | None = None, *,
+                    plots: Sequence[str] | None = None, sw: str | None = None) -> BuildResult:
+    """Evaluate the stored run in ``run_dir`` and write every artefact into ``out_dir``
+    (default: the run directory). ``plots`` overrides the program's ``report.plots``."""
+    run = load_run(run_dir)
+    out = Path(out_dir) if out_dir is not None else run.run_dir
+    out.mkdir(parents=True, exist_ok=True)
+    sw = sw or software_version()
+    (out / MANIFEST).unlink(missing_ok=True)
+    kinds = list(plots) if plots is not None else list(
+        (run.program.get("report") or {}).get("plots") or PLOT_KINDS)
+
+    names: list[str] = []
+    analysis: Analysis | None = None
+    error: str | None = None
+    made: dict[str, Path] = {}
+    try:
+        analysis = analyze(run.points, analysis_options(run.start))
+    except InputError as exc:
+        error = str(exc)
+    if analysis is not None:
+        meta = results_meta(run, sw)
+        write_outputs(analysis, out, meta=meta)
+        names += list(OUTPUT_FILES)
+        made = render_plots(analysis, out, kinds, env=run.env, t0=run.t0)
+        names += [PLOT_FILES[k] for k in made]
+        context = certificate_context(
+            analysis, run_id=run.run_id, start=run.start, stop=run.stop, input_name=POINTS_FILE,
+            input_sha256=run.input_sha256, software_version=sw,
+            plots={k: PLOT_FILES[k] for k in made}, plots_requested=kinds)
+        html = render_html(context)
+        tmp = out / (REPORT_HTML + ".tmp")
+        tmp.write_text(html, encoding="utf-8")
+        os.replace(tmp, out / REPORT_HTML)
+        write_pdf(html, out, out / REPORT_PDF)
+        names += [REPORT_HTML, REPORT_PDF]
+    store = [n for n in STORE_FILES if (out / n).is_file()]
+    manifest = _manifest(run, out, store + names, analysis, error, sw)
+    data = json.dumps(manifest, indent=1, ensure_ascii=False).encode() + b"\n"
+    tmp = out / (MANIFEST + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, out / MANIFEST)
+    return BuildResult(run, out, store + names, manifest, analysis, error, made)
+
+
+def _manifest(run: RunData, out: Path, names: list[str], a: Analysis | None, error: str | None,
+              sw: str) -> dict[str, Any]:
+    files = []
+    for n in names:
+        body = (out / n).read_bytes()
+        files.append({"name": n, "media_type": media_type(n), "size": len(body), "sha256": sha256_bytes(body)})
+    stop = run.stop or {}
+    summary: dict[str, Any] = {
+        "run_id": run.run_id,
+        "job_id": run.start.get("job_id", ""),
+        "cell": run.start.get("cell", ""),
+        "axis": run.program.get("axis", ""),
+        "status": stop.get("status", "") if error is None else f"not evaluated: {error}",
+        "metrics": dict(a.iso.metrics) if a else {},
+        "vdi3441": dict(a.vdi.metrics) if a else {},
+        "environment": dict(a.environment) if a else {},
+        "artefacts": list(names),
+        "input_sha256": run.input_sha256,
+        "software_version": sw,
+    }
+    return {
+        "format": MANIFEST_FORMAT,
+        "version": 1,
+        "run_id": run.run_id,
+        "stop": {"status": stop.get("status"), "time": stop.get("time"), "points": stop.get("points")},
+        "error": error,
+        "files": files,
+        "summary": summary,
+    }
+
+
+def read_manifest(directory: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """The manifest of a directory when it is complete (every file listed is there), else None."""
+    d = Path(directory)
+    try:
+        doc = json.loads((d / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict) or doc.get("format") != MANIFEST_FORMAT:
+        return None
+    for entry in doc.get("files", []):
+        p = d / entry.get("name", "")
+        try:
+            if p.stat().st_size != entry.get("size"):
+                return None
+        except OSError:
+            return None
+    return doc

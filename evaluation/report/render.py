@@ -1,0 +1,74 @@
+"""HTML from the jinja2 template, PDF from the HTML with WeasyPrint.
+
+The HTML is self-contained but for the plot images, which it names relative to the run
+directory (``plot-*.png``), so ``report.html`` opens in a browser straight from there and
+WeasyPrint resolves the same names with ``base_url`` = the directory.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+TEMPLATES = Path(__file__).with_name("templates")
+TEMPLATE = "certificate.html.j2"
+CSS = "certificate.css"
+
+
+def _cssstr(value: Any) -> str:
+    """Text safe inside a CSS double-quoted string (page header/footer content)."""
+    return str(value).replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ").replace("<", "\\3c ")
+
+
+@lru_cache(maxsize=1)
+def _environment():
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+        autoescape=jinja2.select_autoescape(["html", "j2"]),
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        undefined=jinja2.StrictUndefined,
+    )
+    env.filters["cssstr"] = _cssstr
+    return env
+
+
+def render_html(context: dict[str, Any]) -> str:
+    from markupsafe import Markup
+
+    css = (TEMPLATES / CSS).read_text(encoding="utf-8")
+    return _environment().get_template(TEMPLATE).render(css=Markup(css), **context)
+
+
+def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLike[str]) -> Path:
+    """Render ``html`` to ``path`` (temp file + rename: a reader never sees half a PDF)."""
+    import weasyprint
+
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    weasyprint.HTML(string=html, base_url=str(Path(base_dir).resolve()) + os.sep).write_pdf(str(tmp))
+    os.replace(tmp, path)
+    return path
+
+
+def warm_up() -> None:
+    """Import WeasyPrint and matplotlib and load the fonts once, so the first certificate
+    after a run is not the one that pays ~1.5 s of imports (the worker calls this at start)."""
+    import io
+
+    import weasyprint
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    weasyprint.HTML(string="<p style='font-family: DejaVu Sans'>µ ↑ ↓ ° Δ x̄</p>").write_pdf(io.BytesIO())
+    fig = Figure(figsize=(1, 1), dpi=50)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1])
+    ax.set_xlabel(r"$\bar{x}\uparrow$ µm")
+    fig.savefig(io.BytesIO(), format="png")
