@@ -1,0 +1,324 @@
+"""The HTTP API: one handler per route, and the table that registers them and documents them.
+
+Bodies are the bus messages themselves, as JSON (``kind`` and ``version`` included), so
+an HTTP client reads exactly what ``schemas/json/*.schema.json`` describes. The one
+table :data:`ROUTES` feeds both aiohttp and the OpenAPI document, so they cannot drift.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+import msgspec
+from aiohttp import web
+
+from axiscal.clients import ClientError, ClientTimeout, request_from_dict
+from axiscal.schemas import (
+    Accepted,
+    ControlReply,
+    FieldError,
+    Job,
+    JobInfo,
+    JobList,
+    JobRequest,
+    PointReplay,
+    ResultSummary,
+    RunList,
+)
+
+from .auth import COOKIE, guard
+from .config import PERMISSIONS, GatewayConfig
+from .errors import client_error_response, error_body, http_error, json_body_error
+from .hub import EVENT_KINDS, EventHub
+from .link import CellLink
+from .models import Health, SessionInfo, SessionRequest
+
+log = logging.getLogger("axiscal.gateway")
+
+Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
+
+_enc = msgspec.json.Encoder()
+
+#: Content types by artefact file suffix (the worker's own media type is used otherwise).
+MEDIA_TYPES = {
+    ".pdf": "application/pdf",
+    ".png": "image/png",
+    ".svg": "image/svg+xml",
+    ".json": "application/json",
+    ".parquet": "application/vnd.apache.parquet",
+    ".csv": "text/csv; charset=utf-8",
+    ".html": "text/html; charset=utf-8",
+    ".txt": "text/plain; charset=utf-8",
+    ".prg": "text/plain; charset=utf-8",
+}
+#: Shown in the browser by default; everything else downloads (``?download=1`` forces it).
+INLINE_SUFFIXES = {".pdf", ".png", ".svg", ".json", ".html", ".txt", ".csv"}
+
+
+def gateway_version() -> str:
+    try:
+        return version("axiscal")
+    except PackageNotFoundError:  # pragma: no cover
+        return "unknown"
+
+
+def ok_json(msg: Any, status: int = 200, headers: dict[str, str] | None = None) -> web.Response:
+    return web.Response(body=_enc.encode(msg), status=status, content_type="application/json", headers=headers)
+
+
+def _cfg(request: web.Request) -> GatewayConfig:
+    return request.app["config"]
+
+
+def _cell(request: web.Request):
+    link: CellLink = request.app["link"]
+    return link.get()
+
+
+# ---- jobs ----------------------------------------------------------------------------------
+async def submit_job(request: web.Request) -> web.Response:
+    """Queue a job. The body is a JobRequest (``{"job": {...}}``) or a bare job (``{"kind": ...}``)."""
+    raw = await request.read()
+    if not raw.strip():
+        return http_error(422, "$", "empty body: send a job as JSON, e.g. {\"kind\": \"iso230-2\", \"program\": {...}}")
+    try:
+        data = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        return json_body_error(exc)
+    if not isinstance(data, dict):
+        return http_error(422, "$", f"a job is a JSON object, not {type(data).__name__}")
+    try:
+        req = request_from_dict(data, client=f"http {request['role']} {request.remote or ''}".strip())
+        accepted = await _cell(request).submit_reply(req)
+    except ClientError as exc:
+        return client_error_response(exc)
+    return ok_json(accepted, status=202, headers={"Location": f"/api/jobs/{accepted.job_id}"})
+
+
+async def list_jobs(request: web.Request) -> web.Response:
+    """Every job the daemon knows, oldest first (``?state=running`` filters by state)."""
+    jobs = await _cell(request).jobs()
+    states = {s for s in request.query.get("state", "").split(",") if s}
+    if states:
+        jobs = [j for j in jobs if j.state in states]
+    return ok_json(JobList(jobs=jobs))
+
+
+async def get_job(request: web.Request) -> web.Response:
+    """Status of one job: state, progress, run id, reason."""
+    return ok_json(await _cell(request).job(request.match_info["job_id"]))
+
+
+def control(action: str) -> Handler:
+    async def handler(request: web.Request) -> web.Response:
+        cell = _cell(request)
+        reply = await getattr(cell, action)(request.match_info["job_id"])
+        return ok_json(reply)
+
+    handler.__name__ = f"{action}_job"
+    handler.__doc__ = {
+        "cancel": "Cancel a queued, running or paused job (a running test halts the axis).",
+        "pause": "Pause a running test before its next move.",
+        "resume": "Resume a paused test, or re-queue an interrupted one.",
+    }[action]
+    return handler
+
+
+# ---- runs ----------------------------------------------------------------------------------
+async def list_runs(request: web.Request) -> web.Response:
+    """Every run in the daemon's journal, oldest first."""
+    return ok_json(await _cell(request).runs())
+
+
+async def run_points(request: web.Request) -> web.Response:
+    """Replay of a run: its start document (program, plan), every captured point, its stop."""
+    return ok_json(await _cell(request).points(request.match_info["run_id"]))
+
+
+async def run_results(request: web.Request) -> web.Response:
+    """The analysis worker's result summary (ISO 230-2 metrics, VDI 3441, environment, artefact names).
+
+    Waits up to ``?wait=`` seconds (default from the config) for a worker still evaluating.
+    """
+    try:
+        wait = float(request.query.get("wait", _cfg(request).results_wait_s))
+    except ValueError:
+        return http_error(400, "wait", "wait is a number of seconds")
+    wait = min(max(wait, 0.1), 60.0)
+    run_id = request.match_info["run_id"]
+    try:
+        summary = await _cell(request).results(run_id, timeout_s=wait)
+    except ClientTimeout:
+        return http_error(404, "run_id", f"no result for run {run_id!r} (unknown run, still running, or not evaluated yet)")
+    return ok_json(summary)
+
+
+async def run_artefact(request: web.Request) -> web.Response:
+    """One artefact of a run (report.pdf, plots, results.json, points.parquet, compensation files)."""
+    run_id, name = request.match_info["run_id"], request.match_info["name"]
+    art = await _cell(request).artefact_info(run_id, name)
+    suffix = "." + name.rsplit(".", 1)[-1].lower() if "." in name else ""
+    media = MEDIA_TYPES.get(suffix) or art.media_type or "application/octet-stream"
+    download = request.query.get("download", "") not in ("", "0", "false")
+    disposition = "attachment" if download or suffix not in INLINE_SUFFIXES else "inline"
+    safe = name.replace('"', "")
+    return web.Response(
+        body=art.data,
+        headers={
+            "Content-Type": media,
+            "Content-Disposition": f'{disposition}; filename="{safe}"',
+            "ETag": f'"{art.sha256}"',
+            "X-Axiscal-SHA256": art.sha256,
+            "Content-Security-Policy": "sandbox",
+            "Cache-Control": "private, max-age=60",
+        },
+    )
+
+
+# ---- live ----------------------------------------------------------------------------------
+async def events(request: web.Request) -> web.StreamResponse:
+    """Server-Sent Events: run events, results, axis state, environment, log, interferometer trace.
+
+    Each SSE ``event:`` is the message's ``kind`` (start, point, progress, paused, resumed,
+    stop, result, axis-state, env, log, trace, cell); ``data:`` is the message as JSON.
+    ``?kinds=start,stop`` limits the stream; run events and results carry an ``id:`` and are
+    replayed after a reconnect (``Last-Event-ID``). A comment line every ``heartbeat_s``.
+    """
+    hub: EventHub = request.app["hub"]
+    wanted = [k for k in request.query.get("kinds", "").split(",") if k]
+    unknown = [k for k in wanted if k not in EVENT_KINDS]
+    if unknown:
+        return http_error(400, "kinds", f"unknown event kind(s) {', '.join(unknown)}; known: {', '.join(EVENT_KINDS)}")
+    resp = web.StreamResponse(
+        headers={"Content-Type": "text/event-stream", "Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
+    )
+    await resp.prepare(request)
+    listener = hub.listen(wanted or None, request.headers.get("Last-Event-ID"))
+    heartbeat = _cfg(request).heartbeat_s
+    try:
+        await resp.write(b"retry: 2000\n: axiscal event stream\n\n")
+        while True:
+            try:
+                chunk = await asyncio.wait_for(listener.queue.get(), heartbeat)
+            except asyncio.TimeoutError:
+                await resp.write(b": heartbeat\n\n")
+                continue
+            if chunk is None:  # lagged too far, or the gateway is stopping
+                break
+            await resp.write(chunk)
+    except (ConnectionResetError, ConnectionError):
+        pass
+    finally:
+        hub.unlisten(listener)
+    return resp
+
+
+# ---- session and health --------------------------------------------------------------------
+def _session_info(request: web.Request, role: str) -> SessionInfo:
+    return SessionInfo(role=role, cell=_cfg(request).cell, permissions=sorted(PERMISSIONS[role]))  # type: ignore[arg-type]
+
+
+async def login(request: web.Request) -> web.Response:
+    """Trade a token for an HttpOnly ``axiscal_token`` cookie (GET routes accept it: links, EventSource)."""
+    try:
+        body = msgspec.json.decode(await request.read(), type=SessionRequest)
+    except msgspec.ValidationError as exc:
+        return http_error(422, "token", str(exc))
+    except msgspec.DecodeError:
+        return http_error(422, "$", 'the body is {"token": "..."}')
+    role = request.app["tokens"].role(body.token)
+    if role is None:
+        return http_error(401, "token", "unknown token")
+    resp = ok_json(_session_info(request, role))
+    resp.set_cookie(COOKIE, body.token, httponly=True, samesite="Strict", path="/", secure=_cfg(request).cookie_secure)
+    return resp
+
+
+async def session(request: web.Request) -> web.Response:
+    """Who this token is: role and permissions."""
+    return ok_json(_session_info(request, request["role"]))
+
+
+async def logout(request: web.Request) -> web.Response:
+    """Forget the session cookie."""
+    resp = web.Response(status=204)
+    resp.del_cookie(COOKIE, path="/")
+    return resp
+
+
+async def health(request: web.Request) -> web.Response:
+    """Whether the cell is reachable, and which analysis workers are up."""
+    link: CellLink = request.app["link"]
+    cfg = _cfg(request)
+    try:
+        cell = link.get()
+    except ClientError:
+        return ok_json(Health(cell=cfg.cell, connected=False, daemon=False, workers=[], gateway_version=gateway_version()))
+    daemon, workers = await asyncio.gather(cell.daemon_alive(), cell.workers())
+    return ok_json(Health(cell=cfg.cell, connected=True, daemon=daemon, workers=workers, gateway_version=gateway_version()))
+
+
+async def openapi_doc(request: web.Request) -> web.Response:
+    """This API as an OpenAPI 3.1 document."""
+    from .openapi import openapi
+
+    return web.json_response(openapi(request.app["config"]))
+
+
+# ---- the table -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Route:
+    method: str
+    path: str
+    handler: Handler
+    permission: str | None  # None: public
+    summary: str
+    request_body: Any = None  # a type, or an OpenAPI schema dict
+    responses: dict[int, Any] = field(default_factory=dict)  # status -> type | (media types dict)
+    query: tuple[tuple[str, str, str], ...] = ()  # (name, type, description)
+    query_token: bool = False
+    tag: str = "jobs"
+
+
+BareOrRequest = JobRequest | Job  # documented body of POST /api/jobs
+
+ROUTES: list[Route] = [
+    Route("POST", "/api/jobs", submit_job, "control", "Submit a job", request_body=BareOrRequest,
+          responses={202: Accepted, 422: None, 503: None}),
+    Route("GET", "/api/jobs", list_jobs, "read", "List jobs", responses={200: JobList},
+          query=(("state", "string", "comma-separated job states to keep, e.g. queued,running"),)),
+    Route("GET", "/api/jobs/{job_id}", get_job, "read", "Job status", responses={200: JobInfo, 404: None}),
+    Route("POST", "/api/jobs/{job_id}/cancel", control("cancel"), "control", "Cancel a job", responses={200: ControlReply, 404: None, 409: None}),
+    Route("POST", "/api/jobs/{job_id}/pause", control("pause"), "control", "Pause a job", responses={200: ControlReply, 404: None, 409: None}),
+    Route("POST", "/api/jobs/{job_id}/resume", control("resume"), "control", "Resume a job", responses={200: ControlReply, 404: None, 409: None}),
+    Route("GET", "/api/runs", list_runs, "read", "List runs", responses={200: RunList}, tag="runs"),
+    Route("GET", "/api/runs/{run_id}/points", run_points, "read", "Captured points of a run", responses={200: PointReplay, 404: None}, tag="runs"),
+    Route("GET", "/api/runs/{run_id}/results", run_results, "read", "Result summary of a run", responses={200: ResultSummary, 404: None},
+          query=(("wait", "number", "seconds to wait for a worker still evaluating (0.1–60)"),), tag="runs"),
+    Route("GET", "/api/runs/{run_id}/artefacts/{name}", run_artefact, "read", "Download an artefact",
+          responses={200: "artefact", 404: None}, query=(("download", "string", "1: Content-Disposition attachment"),), tag="runs"),
+    Route("GET", "/api/events", events, "read", "Live events (Server-Sent Events)", responses={200: "sse"},
+          query=(("kinds", "string", "comma-separated event kinds to receive (default all)"),
+                 ("token", "string", "the token, for EventSource clients that cannot send headers (this route only)")),
+          query_token=True, tag="live"),
+    Route("POST", "/api/session", login, None, "Log in: token to cookie", request_body=SessionRequest, responses={200: SessionInfo, 401: None}, tag="session"),
+    Route("GET", "/api/session", session, "read", "Who am I", responses={200: SessionInfo}, tag="session"),
+    Route("DELETE", "/api/session", logout, None, "Log out: drop the cookie", responses={204: None}, tag="session"),
+    Route("GET", "/api/health", health, "read", "Cell reachability", responses={200: Health}, tag="session"),
+    Route("GET", "/api/openapi.json", openapi_doc, None, "This document", responses={200: "openapi"}, tag="session"),
+]
+
+
+def register(app: web.Application) -> None:
+    for r in ROUTES:
+        handler = r.handler if r.permission is None else guard(r.handler, r.permission, query_token=r.query_token)
+        app.router.add_route(r.method, r.path, handler)
+
+
+__all__ = ["INLINE_SUFFIXES", "MEDIA_TYPES", "ROUTES", "Route", "error_body", "gateway_version", "register", "FieldError"]

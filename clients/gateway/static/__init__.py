@@ -1,0 +1,1 @@
+"""The web viewer's files (HTML, JS, CSS), shipped as package data; no code."""
