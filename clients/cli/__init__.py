@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "results": ("axiscal.clients.cli.control:results", "Show a run's ISO 230-2 / VDI 3441 results."),
     "fetch": ("axiscal.clients.cli.control:fetch", "Download an artefact of a run (report.pdf, results.json, ...)."),
     "watch": ("axiscal.clients.cli.watch:watch", "Live terminal view: progress, ETA, axis, last point, environment, log."),
+    "credentials": ("axiscal.clients.cli.credentials:credentials", "Zenoh user/password credentials and the per-role access-control configs."),
 }
 
 
