@@ -1,0 +1,189 @@
+"""``axiscal demo``: the whole cell on the built-in simulator, one command.
+
+Starts an acquisition daemon and an analysis worker as child processes on a private
+loopback port, submits the seed's 10 × 5 pendulum program at an accelerated time
+scale, prints the ISO 230-2 / VDI 3441 figures and the path of the PDF certificate,
+then shuts both processes down. Nothing has to be started by hand.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from axiscal.schemas import (
+    DwellCapture,
+    InterferometerSetup,
+    IsoTestJob,
+    JobRequest,
+    Motion,
+    ReportMeta,
+    TargetRange,
+    TestProgram,
+)
+
+#: The seed's program (thesis §6.1.3), identical to examples/seed-pendulum-10x5.toml (a test checks).
+SEED_JOB = IsoTestJob(
+    program=TestProgram(
+        axis="X",
+        targets=TargetRange(first_mm=10.0, last_mm=163.0, count=10),
+        runs=5,
+        sequence="pendulum",
+        execution="bidirectional",
+        overrun_mm=1.0,
+        motion=Motion(velocity_mm_s=50.0, acceleration_mm_s2=4800.0, jerk_mm_s3=6000.0),
+        capture=DwellCapture(settle_s=0.5, dwell_s=6.0, samples=10),
+        interferometer=InterferometerSetup(channel=2, beam_sign=1, pitch_baseline_mm=12.0, yaw_baseline_mm=12.0),
+        report=ReportMeta(
+            machine_type="Linear axis test bench",
+            machine_number="LA-200-01",
+            operator="axiscal",
+            axis_name="X",
+            axis_manufacturer="simulated",
+            axis_type="ball-screw linear stage, 200 mm travel",
+            interferometer_model="SIOS SP 2000 TR (simulated)",
+        ),
+    )
+)
+
+LABELS = {
+    "A": "Accuracy A", "A_up": "Forward accuracy A↑", "A_down": "Backward accuracy A↓",
+    "E": "Systematic positional deviation E", "E_up": "Forward E↑", "E_down": "Backward E↓",
+    "M": "Range of mean bidirectional deviation M",
+    "R": "Repeatability R", "R_up": "Forward repeatability R↑", "R_down": "Backward repeatability R↓",
+    "B": "Reversal value B", "B_mean": "Mean reversal value B̄",
+}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _spawn(args: list[str], log: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-c", "from axiscal.clients.cli import main; main()", *args]
+    out = open(log, "ab")
+    return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> None:
+    if proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+async def _run(endpoint: str, request: JobRequest, data_dir: Path, procs: list[subprocess.Popen], quiet: bool) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from axiscal.clients import Cell, ClientError
+    from axiscal.daemon.journal import run_dir
+    from axiscal.schemas import PointCaptured, Progress as ProgressEvent, RunStart, RunStop
+
+    err = Console(stderr=True)
+    deadline = time.monotonic() + 30
+    cell = None
+    while cell is None:
+        try:
+            cell = await Cell.connect(endpoint, timeout_s=3.0)
+        except ClientError:
+            if time.monotonic() > deadline or any(p.poll() is not None for p in procs):
+                raise click.ClickException(f"the simulated cell did not come up; see the logs in {data_dir}")
+            await asyncio.sleep(0.3)
+    async with cell:
+        deadline = time.monotonic() + 30
+        while not await cell.workers(timeout_s=1.0):
+            if time.monotonic() > deadline:
+                raise click.ClickException(f"the analysis worker did not come up; see {data_dir / 'worker.log'}")
+            await asyncio.sleep(0.2)
+        events = cell.events()
+        job_id = await cell.submit(request)
+        run_id = None
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total} points"),
+                      TimeRemainingColumn(), console=err, disable=quiet, transient=True) as bar:
+            task = bar.add_task(f"job {job_id}", total=None)
+            async for ev in events:
+                if isinstance(ev, RunStart) and ev.job_id == job_id:
+                    run_id = ev.run_id
+                    bar.update(task, description=f"run {run_id}", total=sum(1 for m in ev.plan if m.capture))
+                elif run_id and getattr(ev, "run_id", None) != run_id:
+                    continue
+                elif isinstance(ev, PointCaptured):
+                    bar.update(task, advance=1)
+                elif isinstance(ev, ProgressEvent):
+                    bar.update(task, completed=ev.points_done, total=ev.points_total)
+                elif isinstance(ev, RunStop):
+                    stop = ev
+                    break
+        events.close()
+        if stop.status != "ok":
+            err.print(f"[red]run {run_id} ended {stop.status}: {stop.reason}")
+            return 1
+        summary = await cell.results(run_id, timeout_s=60.0)
+    click.echo(f"ISO 230-2:2014 positioning test, run {run_id} ({summary.axis} axis, simulated cell)")
+    for key, label in LABELS.items():
+        if key in summary.metrics:
+            click.echo(f"  {label:<42} {summary.metrics[key]:9.3f} µm")
+    if summary.vdi3441:
+        click.echo("VDI/DGQ 3441: " + ", ".join(f"{k} {v:.3f} µm" for k, v in summary.vdi3441.items()))
+    env = summary.environment
+    if "temperature_c_mean" in env:
+        click.echo(f"Environment: {env['temperature_c_mean']:.2f} °C (ΔT {env.get('delta_t_c', 0):.3f} K), "
+                  f"{env.get('pressure_pa_mean', float('nan')):.0f} Pa")
+    directory = run_dir(data_dir, run_id).resolve()
+    pdf = directory / "report.pdf"
+    click.echo(f"Certificate: {pdf if pdf.exists() else '(not written: see worker.log)'}")
+    click.echo(f"Run data:    {directory}")
+    return 0 if pdf.exists() else 1
+
+
+@click.command()
+@click.option("--time-scale", type=click.FloatRange(min=1), default=200.0, show_default=True,
+              help="Simulated seconds per real second (the seed's program takes ~17 simulated minutes).")
+@click.option("--data-dir", type=click.Path(file_okay=False, path_type=Path), default=Path("var/demo"), show_default=True,
+              help="Where the demo cell keeps its journal, Parquet files and certificates.")
+@click.option("--job", "job_file", type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="Run this job file (TOML/JSON) instead of the seed's 10 × 5 pendulum program.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def demo(time_scale: float, data_dir: Path, job_file: Path | None, quiet: bool) -> None:
+    """Start a simulated cell (daemon + worker), run the seed's test program, print the figures."""
+    from axiscal.clients import JobFileError, load_job
+
+    if job_file is not None:
+        try:
+            request = load_job(str(job_file))
+        except JobFileError as exc:
+            raise click.UsageError(str(exc)) from None
+    else:
+        request = JobRequest(job=SEED_JOB, client="axiscal demo")
+    data_dir.mkdir(parents=True, exist_ok=True)
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    procs = [
+        _spawn(["daemon", "--listen", endpoint, "--data-dir", str(data_dir), "--time-scale", str(time_scale)],
+               data_dir / "daemon.log"),
+    ]
+    try:
+        procs.append(_spawn(["worker", "--connect", endpoint, "--data-dir", str(data_dir)], data_dir / "worker.log"))
+        status = asyncio.run(_run(endpoint, request, data_dir, procs, quiet))
+    except KeyboardInterrupt:
+        status = 130
+    finally:
+        for p in reversed(procs):
+            with contextlib.suppress(Exception):
+                _stop(p)
+    sys.exit(status)

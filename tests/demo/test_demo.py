@@ -1,0 +1,40 @@
+"""`./run demo`: the main job on the built-in simulator, end to end, in a subprocess."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import msgspec
+
+from axiscal.clients import load_job
+from axiscal.clients.cli.demo import SEED_JOB
+from axiscal.evaluation import evaluate, load_points
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_builtin_seed_job_is_the_example_file():
+    request = load_job(str(ROOT / "examples" / "seed-pendulum-10x5.toml"))
+    assert msgspec.structs.asdict(request.job) == msgspec.structs.asdict(SEED_JOB)
+
+
+def test_demo_runs_the_seed_program_and_prints_figures_and_pdf(tmp_path):
+    res = subprocess.run(
+        [sys.executable, "-c", "from axiscal.clients.cli import main; main()", "demo", "--quiet",
+         "--time-scale", "400", "--data-dir", str(tmp_path)],
+        capture_output=True, text=True, timeout=240,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    out = res.stdout
+    pdf = Path(re.search(r"Certificate: (\S+)", out).group(1))
+    assert pdf.is_file() and pdf.read_bytes()[:5] == b"%PDF-"
+    # the printed E is the engine's E on the stored points
+    printed_e = float(re.search(r"Systematic positional deviation E\s+([-\d.]+) µm", out).group(1))
+    points = load_points(pdf.parent / "points.parquet")
+    assert len(points.target_mm) == 100
+    assert abs(evaluate(points).metrics["E"] - printed_e) < 0.0005
+    # nothing left running: the daemon and the worker were stopped
+    assert "daemon" not in subprocess.run(["pgrep", "-af", str(tmp_path)], capture_output=True, text=True).stdout
