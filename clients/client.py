@@ -73,6 +73,8 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 FINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
 #: Default bound of a telemetry queue (messages; the oldest goes first).
 TELEMETRY_QUEUE = 256
+#: How long :meth:`Cell.results` waits for a worker to appear before giving up on it.
+NO_WORKER_GRACE_S = 3.0
 
 _MEDIA_TYPES = {"application/msgpack", "application/json", "text/json"}
 
@@ -467,7 +469,8 @@ class Cell:
         """
         run_id = _id(run_id, "run id")
         key = self.keys.run_result(run_id)
-        deadline = time.monotonic() + timeout_s
+        start = time.monotonic()
+        deadline = start + timeout_s
         sub: Subscription[ResultSummary] = Subscription(self, key, ResultSummary, None)
         self._subs.add(sub)
         try:
@@ -478,13 +481,13 @@ class Cell:
                 summary = await self._ask_result(key, min(2.0, max(0.1, deadline - time.monotonic())))
                 if summary is not None:
                     return summary
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    if not await self.workers():
-                        raise NoWorker(f"no analysis worker is running on cell {self.keys.cell!r}; start one with 'axiscal worker'")
+                now = time.monotonic()
+                if now - start >= min(timeout_s, NO_WORKER_GRACE_S) and not await self.workers():
+                    raise NoWorker(f"no analysis worker is running on cell {self.keys.cell!r}; start one with 'axiscal worker'")
+                if now >= deadline:
                     raise ClientTimeout(f"no result for run {run_id} within {timeout_s:g} s")
                 try:
-                    return await sub.get(min(1.0, left))
+                    return await sub.get(min(0.5, deadline - now))
                 except ClientTimeout:
                     pass
         finally:

@@ -113,7 +113,7 @@ async def _control(action: str, job_id: str, as_json: bool, target: CellTarget) 
     if as_json:
         json_out(reply)
     else:
-        click.echo(f"job {job_id}: {action} ok, now {reply.state}" + (f" ({reply.reason})" if reply.reason else ""))
+        click.echo(f"job {job_id}: {action} accepted (job is {reply.state})" + (f"; {reply.reason}" if reply.reason else ""))
     return EXIT_OK
 
 

@@ -86,7 +86,7 @@ def summary_table(s: ResultSummary) -> Any:
             m.add_row(METRIC_LABELS.get(key, key), f"{s.metrics[key]:.3f}")
     parts: list[Any] = [head, m]
     if s.vdi3441:
-        v = Table(box=None, pad_edge=False, header_style="bold", title="VDI/DGQ 3441 (µm)", title_justify="left")
+        v = Table(box=None, pad_edge=False, header_style="bold", title="VDI 3441 (µm)", title_justify="left")
         v.add_column("figure")
         v.add_column("value", justify="right")
         for k, val in s.vdi3441.items():
@@ -97,7 +97,7 @@ def summary_table(s: ResultSummary) -> Any:
         e.add_column("quantity")
         e.add_column("value", justify="right")
         for k, val in s.environment.items():
-            e.add_row(k, f"{val:.4g}")
+            e.add_row(k, f"{val:.6g}")
         parts.append(e)
     if s.artefacts:
         parts.append("artefacts: " + ", ".join(s.artefacts))
@@ -105,6 +105,10 @@ def summary_table(s: ResultSummary) -> Any:
 
 
 def print_stdout(renderable: Any) -> None:
+    import sys
+
     from rich.console import Console
 
-    Console(highlight=False, soft_wrap=False).print(renderable)
+    # piped output: no wrapping at 80 columns, so a table stays one line per row
+    width = None if sys.stdout.isatty() else 240
+    Console(highlight=False, width=width).print(renderable)

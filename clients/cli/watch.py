@@ -161,7 +161,9 @@ async def _watch(run_filter: str, for_s: float | None, once: bool, target: CellT
             asyncio.ensure_future(pump(subs[2], lambda e: setattr(state, "env", e))),
             asyncio.ensure_future(pump(subs[3], state.log.append)),
         ]
-        console = Console(highlight=False)
+        import sys
+
+        console = Console(highlight=False, width=None if sys.stdout.isatty() else 160)
         deadline = None if for_s is None else time.monotonic() + for_s
         try:
             if once:
