@@ -7,7 +7,9 @@ WeasyPrint resolves the same names with ``base_url`` = the directory.
 
 from __future__ import annotations
 
+import base64
 import os
+import re
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -45,13 +47,30 @@ def render_html(context: dict[str, Any]) -> str:
     return _environment().get_template(TEMPLATE).render(css=Markup(css), **context)
 
 
+_IMG = re.compile(r'src="([A-Za-z0-9_.\-]+\.png)"')
+
+
+def inline_images(html: str, base_dir: str | os.PathLike[str]) -> str:
+    """The plots as ``data:`` URIs. WeasyPrint names an image after a hash of its URL, so
+    with file URLs the PDF would depend on where the run directory is; inlined, the same
+    run gives the same PDF bytes wherever it is rendered."""
+    base = Path(base_dir)
+
+    def sub(m: re.Match) -> str:
+        data = base64.b64encode((base / m.group(1)).read_bytes()).decode("ascii")
+        return f'src="data:image/png;base64,{data}"'
+
+    return _IMG.sub(sub, html)
+
+
 def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLike[str]) -> Path:
-    """Render ``html`` to ``path`` (temp file + rename: a reader never sees half a PDF)."""
+    """Render ``html`` (images relative to ``base_dir``) to ``path`` (temp file + rename:
+    a reader never sees half a PDF)."""
     import weasyprint
 
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    weasyprint.HTML(string=html, base_url=str(Path(base_dir).resolve()) + os.sep).write_pdf(str(tmp))
+    weasyprint.HTML(string=inline_images(html, base_dir), base_url="about:blank").write_pdf(str(tmp))
     os.replace(tmp, path)
     return path
 

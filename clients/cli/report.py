@@ -1,0 +1,55 @@
+"""``axiscal report RUN_DIR [--out DIR] [--plots LIST]``: regenerate a run's artefacts offline.
+
+Reads only the run directory's Parquet store (the run-start document travels in its
+metadata), so it works on an archived run years later, without daemon or bus.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+
+class BadInput(click.ClickException):
+    exit_code = 2
+
+
+@click.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Write the artefacts into DIR instead of RUN_DIR.")
+@click.option("--plots", metavar="LIST", default=None,
+              help="Plots to draw and include: comma list of bidirectional, directional, runs, angles, environment; "
+                   "'all' or 'none'. Default: what the job asked for.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result summary (metrics in µm, artefacts) as JSON.")
+def report(run_dir: Path, out: Path | None, plots: str | None, as_json: bool) -> None:
+    """Regenerate results.json, data.json, compensation files, plots, report.html and
+    report.pdf of the stored run in RUN_DIR (a directory with points.parquet)."""
+    from axiscal.evaluation.errors import InputError
+    from axiscal.evaluation.report import build_artefacts, parse_plots
+
+    try:
+        kinds = parse_plots(plots)
+    except InputError as exc:
+        raise BadInput(f"--plots: {exc}") from None
+    try:
+        result = build_artefacts(run_dir, out, plots=kinds)
+    except InputError as exc:
+        raise BadInput(str(exc)) from None
+    except OSError as exc:
+        raise BadInput(f"{exc.filename or run_dir}: {exc.strerror or exc}") from None
+    if as_json:
+        sys.stdout.write(json.dumps(result.manifest["summary"], indent=1, ensure_ascii=False) + "\n")
+        return
+    if result.error:
+        click.echo(f"axiscal report: {run_dir}: not evaluated: {result.error}", err=True)
+    for name in result.names:
+        click.echo(str(result.out_dir / name))
+    if result.analysis is not None:
+        m = result.analysis.iso.metrics
+        shown = ", ".join(f"{k} {m[k]:.2f}" for k in ("A", "E", "M", "R", "B") if k in m) or \
+            ", ".join(f"{k} {v:.2f}" for k, v in m.items())
+        click.echo(f"{result.run.run_id}: {shown} µm", err=True)
