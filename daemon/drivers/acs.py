@@ -146,6 +146,7 @@ class AcsMotionController:
         self.error_prompt_grace_s = error_prompt_grace_s
         self.program_ok_codes = program_ok_codes  # PERR values that mean "ended normally"
         self._link: _Link | None = None
+        self._why_gone = ""  # why the last link was dropped, for the errors that follow
         self._lock = asyncio.Lock()
         self._firmware = ""
 
@@ -165,6 +166,7 @@ class AcsMotionController:
         except OSError as exc:
             raise ConnectionLost(f"cannot reach the ACS controller at {self.address}: {exc.strerror or exc}") from None
         self._link = link
+        self._why_gone = ""
         self._firmware = await self.query("?VR")  # proves a controller answers, not just a socket
 
     async def close(self) -> None:
@@ -180,6 +182,7 @@ class AcsMotionController:
         await self.close()
 
     def _drop(self, reason: str) -> None:
+        self._why_gone = reason
         link, self._link = self._link, None
         if link is not None and link.transport is not None:
             link.reason = reason
@@ -214,7 +217,8 @@ class AcsMotionController:
     async def _exchange(self, text: str, expect_value: bool) -> Reply:
         link = self._link
         if link is None:
-            raise ConnectionLost(f"not connected to the ACS controller at {self.address} (call connect())")
+            why = f"; the link was dropped: {self._why_gone}" if self._why_gone else ""
+            raise ConnectionLost(f"not connected to the ACS controller at {self.address} (call connect()){why}")
         if link.closed:
             self._link = None
             raise ConnectionLost(f"lost the ACS controller at {self.address}: {link.reason}")
@@ -235,7 +239,7 @@ class AcsMotionController:
                 raise ConnectionLost(f"lost the ACS controller at {self.address} during {text!r}: {link.reason}")
             remaining = deadline - loop.time()
             if remaining <= 0:
-                self._drop("no answer")
+                self._drop(f"the controller did not answer {text!r} within {self.timeout_s} s")
                 raise ControllerNotAnswering(
                     f"the ACS controller at {self.address} did not answer {text!r} within {self.timeout_s} s; "
                     "link dropped, call connect() again"
