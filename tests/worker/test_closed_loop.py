@@ -1,0 +1,67 @@
+"""The acceptance loop on the simulator: measure, apply the worker's compensation through the
+daemon, measure again — E must fall to half or less; the same table with the wrong sign
+must make the axis worse (design §4: a sign error roughly doubles E)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from worker_helpers import Cell, small_program  # noqa: E402
+
+from axiscal.evaluation.report import format as fmt  # noqa: E402
+from axiscal.schemas import ApplyCompensationJob, CompensationTable  # noqa: E402
+
+
+async def _apply(cell: Cell, job: ApplyCompensationJob) -> None:
+    info = await cell.client.wait_job(await cell.client.submit(job))
+    assert info.state == "done", info.reason
+
+
+def _figures(cell: Cell, run_id: str) -> dict:
+    return json.loads((cell.data_dir / "runs" / run_id / "results.json").read_bytes())["axis_parameters"]
+
+
+def _pdf_text(path) -> str:
+    from pypdf import PdfReader
+
+    return "\n".join(p.extract_text() for p in PdfReader(str(path)).pages)
+
+
+async def test_compensation_halves_E_and_an_inverted_table_makes_it_worse(tmp_path, port):
+    program = small_program()
+    async with Cell(tmp_path / "var", port) as cell:
+        before = await cell.client.run_test(program)
+        await cell.worker.wait_built(before)
+        e1 = _figures(cell, before)["E"]
+
+        # the daemon reads the worker's compensation.json of that run (shared data dir)
+        await _apply(cell, ApplyCompensationJob(axis="X", from_run=before))
+        after = await cell.client.run_test(program)
+        await cell.worker.wait_built(after)
+        e2 = _figures(cell, after)["E"]
+
+        table = json.loads((cell.data_dir / "runs" / before / "compensation.json").read_bytes())
+        inverted = CompensationTable(positions_mm=table["positions_mm"],
+                                     corrections_mm=[-c for c in table["corrections_mm"]])
+        await _apply(cell, ApplyCompensationJob(axis="X", table=inverted))
+        wrong = await cell.client.run_test(program)
+        await cell.worker.wait_built(wrong)
+        e3 = _figures(cell, wrong)["E"]
+
+        await _apply(cell, ApplyCompensationJob(axis="X", enable=False))
+        off = await cell.client.run_test(program)
+        await cell.worker.wait_built(off)
+        e4 = _figures(cell, off)["E"]
+
+        pdf_after = _pdf_text(cell.data_dir / "runs" / after / "report.pdf")
+
+    print(f"E before {e1:.2f} µm, compensated {e2:.2f} µm, inverted {e3:.2f} µm, off {e4:.2f} µm")
+    assert e2 <= 0.5 * e1, (e1, e2)
+    assert e3 >= 1.5 * e1, (e1, e3)  # the wrong sign adds the error instead of removing it
+    assert abs(e4 - e1) <= 0.25 * e1, (e1, e4)  # switched off: the axis is back to where it was
+    # the second certificate states the lower E
+    assert f"Systematic positional deviation E {fmt.um(e2)}" in pdf_after

@@ -1,0 +1,81 @@
+"""``axiscal worker`` as a process: SIGKILL during a run and a restart still give the full
+artefact set (caught up from the daemon's listing); SIGTERM is a clean exit."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from worker_helpers import KEYS, Cell, WorkerProcess, small_program  # noqa: E402
+
+from axiscal.daemon.journal import run_dir  # noqa: E402
+from axiscal.evaluation.report import read_manifest  # noqa: E402
+from axiscal.schemas import IsoTestJob, PointCaptured, RunStop  # noqa: E402
+
+ALL = {"points.parquet", "samples.parquet", "env.parquet", "results.json", "data.json", "compensation.csv",
+       "compensation.json", "compensation-acs.prg", "plot-bidirectional.png", "report.html", "report.pdf"}
+
+
+async def _wait_manifest(data_dir, run_id, timeout=60.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while (doc := read_manifest(run_dir(data_dir, run_id))) is None:
+        assert time.monotonic() < deadline, f"no complete artefact set for {run_id}"
+        await asyncio.sleep(0.1)
+    return doc
+
+
+async def _wait_events(client, pred, timeout=60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not pred([e for _, e in client.events]):
+        assert time.monotonic() < deadline, "run events did not arrive"
+        await asyncio.sleep(0.02)
+
+
+async def test_sigkill_during_a_run_then_restart_gives_the_full_set(tmp_path, port):
+    # a slower cell so the run is still going when the worker dies
+    async with Cell(tmp_path / "var", port, time_scale=100.0, worker=False) as cell:
+        proc = WorkerProcess(cell.data_dir, port, tmp_path / "worker.log", worker_id="victim")
+        proc.start()
+        try:
+            await cell.client.wait_alive(KEYS.worker_alive("victim"))
+            job = await cell.client.submit(IsoTestJob(program=small_program()))
+            await _wait_events(cell.client, lambda evs: sum(isinstance(e, PointCaptured) for e in evs) >= 3)
+            proc.kill()
+            assert not any(isinstance(e, RunStop) for _, e in cell.client.events), "the run ended before the kill"
+            await cell.client.wait_alive(KEYS.worker_alive("victim"), present=False, timeout=10)
+            info = await cell.client.wait_job(job)
+            assert info.state == "done"
+            run_id = info.run_id
+            assert any(isinstance(e, RunStop) for _, e in cell.client.events)  # the stop went by unheard
+            assert read_manifest(run_dir(cell.data_dir, run_id)) is None
+
+            proc.start()  # the same data dir: it catches up from the daemon's listing
+            doc = await _wait_manifest(cell.data_dir, run_id)
+        finally:
+            proc.kill()
+        names = {f["name"] for f in doc["files"]}
+        assert ALL <= names
+        assert doc["summary"]["metrics"]["E"] > 0 and doc["stop"]["status"] == "ok"
+        assert doc["stop"]["points"] == 6 * 3 * 2
+    log = (tmp_path / "worker.log").read_text()
+    assert "catching up on 1 run(s)" in log
+
+
+async def test_sigterm_is_a_clean_exit(tmp_path, port):
+    async with Cell(tmp_path / "var", port, worker=False) as cell:
+        proc = WorkerProcess(cell.data_dir, port, tmp_path / "worker.log", worker_id="polite")
+        proc.start()
+        try:
+            await cell.client.wait_alive(KEYS.worker_alive("polite"))
+            proc.signal(signal.SIGTERM)
+            assert await asyncio.to_thread(proc.wait, 30) == 0
+            await cell.client.wait_alive(KEYS.worker_alive("polite"), present=False, timeout=5)
+        finally:
+            proc.kill()
+    log = (tmp_path / "worker.log").read_text()
+    assert "Traceback" not in log and "worker polite stopped" in log
