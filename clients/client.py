@@ -75,6 +75,8 @@ FINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
 TELEMETRY_QUEUE = 256
 #: How long :meth:`Cell.results` waits for a worker to appear before giving up on it.
 NO_WORKER_GRACE_S = 3.0
+#: Query timeout of cancel / pause / resume (the daemon answers a cancel once the run stopped).
+CONTROL_TIMEOUT_S = 15.0
 
 _MEDIA_TYPES = {"application/msgpack", "application/json", "text/json"}
 
@@ -345,7 +347,8 @@ class Cell:
             kw["payload"] = payload
             kw["encoding"] = zenoh.Encoding("application/msgpack")
         self.session.get(selector, zenoh.handlers.Callback(on_reply, on_done), **kw)
-        return await fut
+        replies = await fut
+        return sorted(replies, key=lambda r: r[1].startswith("error:"))  # answers before errors
 
     async def _query(self, selector: str, typ: Any, payload: bytes | None = None, timeout_s: float | None = None, *, what: str = "") -> Any:
         """One reply of ``typ``; an ErrorReply becomes :class:`NotFound`, silence :class:`NoDaemon`."""
@@ -355,7 +358,13 @@ class Cell:
             if not await self.daemon_alive():
                 raise NoDaemon(self.endpoint, self.keys.cell, "its liveliness token is gone")
             raise ClientTimeout(f"no reply on {selector} within {timeout:g} s{what}")
-        data, _enc = replies[0]
+        data, enc = replies[0]
+        if enc.startswith("error:") and not _is_message(data):
+            # Zenoh's own error reply (e.g. "Timeout" when the replier took too long)
+            text = data.decode("utf-8", "replace").strip() or "error"
+            if text.lower() == "timeout":
+                raise ClientTimeout(f"no reply on {selector} within {timeout:g} s{what}")
+            raise ClientError(f"query {selector} failed: {text}")
         try:
             msg = decode(data, typ | ErrorReply)
         except DecodeError as exc:
@@ -394,7 +403,9 @@ class Cell:
         return (await self._query(self.keys.jobs(), JobList)).jobs
 
     async def _control(self, job_id: str, action: str) -> ControlReply:
-        reply: ControlReply = await self._query(self.keys.job_control(_id(job_id, "job id"), action), ControlReply)
+        # a cancel waits (up to 10 s on the daemon) for the run to halt and close its journal
+        timeout = max(self.timeout_s, CONTROL_TIMEOUT_S)
+        reply: ControlReply = await self._query(self.keys.job_control(_id(job_id, "job id"), action), ControlReply, timeout_s=timeout)
         if not reply.ok:
             if reply.state is None:
                 raise NotFound(reply.reason or f"no job {job_id!r}", [FieldError(field="job_id", reason=reply.reason)])
@@ -517,6 +528,8 @@ class Cell:
                 raise NoWorker(f"no analysis worker is running on cell {self.keys.cell!r}; start one with 'axiscal worker'")
             raise NotFound(f"run {run_id} has no artefact {name!r} (or it is not written yet)")
         data, enc = replies[0]
+        if enc.startswith("error:") and not _is_message(data) and data.strip().lower() == b"timeout":
+            raise ClientTimeout(f"the worker did not send {name} of run {run_id} within {timeout_s:g} s")
         media = enc.split(";")[0].strip().lower()
         if media.startswith("error:") or media in _MEDIA_TYPES or not media or media == "zenoh/bytes":
             try:
@@ -565,6 +578,11 @@ class Cell:
     def samples(self, maxlen: int = TELEMETRY_QUEUE) -> Subscription[SampleBatch]:
         """Interferometer sample batches (``seq`` shows gaps)."""
         return self._subscribe(self.keys.ifm_samples(), SampleBatch, maxlen)
+
+
+def _is_message(data: bytes) -> bool:
+    """A bus message is a MessagePack map or a JSON object, never a bare string."""
+    return bool(data) and (data[:1] in (b"{",) or 0x80 <= data[0] <= 0x8F or data[0] in (0xDE, 0xDF))
 
 
 def _id(value: str, what: str) -> str:

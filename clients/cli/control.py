@@ -5,11 +5,14 @@ resume, results, fetch. Each connects, does its query, prints, and exits (see
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import click
 
 from .clientopts import EXIT_HELP, EXIT_OK, EXIT_USAGE, CellTarget, cell_options, fail, json_out, run
+
+AXIS_LISTEN_S = 0.5  # how long `status` listens for axis states
 
 
 # ---- status / jobs -----------------------------------------------------------------------
@@ -40,12 +43,14 @@ async def _status(job_id: str | None, as_json: bool, target: CellTarget) -> int:
         axes = cell.axis_state()
         jobs, workers = await asyncio.gather(cell.jobs(), cell.workers())
         states: dict[str, object] = {}
+        deadline = time.monotonic() + AXIS_LISTEN_S  # every axis publishes at ~20 Hz
         try:
-            while True:
-                s = await axes.get(0.5 if not states else 0.1)
+            while time.monotonic() < deadline:
+                s = await axes.get(max(0.01, deadline - time.monotonic()))
                 states[s.axis] = s
         except ClientTimeout:
             pass
+        axes.close()
         active = [j for j in jobs if j.state in ("queued", "running", "paused")]
         if as_json:
             import msgspec

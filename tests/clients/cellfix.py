@@ -42,6 +42,15 @@ class InProcessCell:
         await self.daemon.stop()
 
 
+def _drop_none(doc):
+    """TOML has no null: an optional key left out means its default (None)."""
+    if isinstance(doc, dict):
+        return {k: _drop_none(v) for k, v in doc.items() if v is not None}
+    if isinstance(doc, list):
+        return [_drop_none(v) for v in doc]
+    return doc
+
+
 def axiscal_cmd() -> list[str]:
     exe = Path(sys.executable).with_name("axiscal")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
@@ -56,7 +65,7 @@ class CellProcesses:
         self.data_dir = tmp_path / "var"
         self.config_path = tmp_path / "cell.toml"
         cfg = cell_config(self.data_dir, port, time_scale)
-        self.config_path.write_text(tomli_w.dumps(msgspec.to_builtins(cfg)), encoding="utf-8")
+        self.config_path.write_text(tomli_w.dumps(_drop_none(msgspec.to_builtins(cfg))), encoding="utf-8")
         self.procs: list[subprocess.Popen] = []
 
     def _spawn(self, args: list[str], log_name: str) -> subprocess.Popen:

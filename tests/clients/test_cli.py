@@ -1,0 +1,226 @@
+"""The client commands as a user runs them: ``axiscal …`` subprocesses against a cell of
+``axiscal daemon`` and ``axiscal worker`` subprocesses on a free loopback port."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from .cellfix import EXAMPLES, CellProcesses, axiscal_cmd
+
+SLOW_JOB = """
+kind = "iso230-2"
+[program]
+runs = 5
+sequence = "pendulum"
+[program.targets]
+kind = "range"
+first_mm = 10.0
+last_mm = 163.0
+count = 10
+[program.capture]
+kind = "dwell"
+settle_s = 0.1
+dwell_s = 200.0
+samples = 5
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def axiscal(*args: str, endpoint: str | None = None, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    extra = ["--connect", endpoint] if endpoint else []
+    return subprocess.run(axiscal_cmd() + list(args) + extra, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def running(tmp_path_factory):
+    """One daemon + worker for the module (each start costs seconds)."""
+    c = CellProcesses(tmp_path_factory.mktemp("cell"), _free_port(), time_scale=2000.0)
+    c.start_daemon()
+    c.start_worker()
+    try:
+        c.wait_up(worker=True, timeout=60)
+        yield c
+    finally:
+        c.stop()
+
+
+@pytest.fixture
+def slow_job(tmp_path) -> Path:
+    p = tmp_path / "slow.toml"
+    p.write_text(SLOW_JOB)
+    return p
+
+
+def _status(job_id: str, endpoint: str) -> dict:
+    r = axiscal("status", job_id, "--json", endpoint=endpoint)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def _until(job_id: str, endpoint: str, state: str, timeout: float = 30.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while (info := _status(job_id, endpoint))["state"] != state:
+        assert info["state"] not in ("done", "failed", "cancelled"), f"job ended {info['state']} before {state}"
+        assert time.monotonic() < deadline, f"job is {info['state']}, not {state}"
+        time.sleep(0.1)
+    return info
+
+
+def _one_line_error(r: subprocess.CompletedProcess) -> str:
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    return lines[0]
+
+
+# ---- no daemon / bad input ---------------------------------------------------------------
+@pytest.mark.parametrize("args", [["status"], ["jobs"], ["submit", str(EXAMPLES / "linear-quick.toml"), "--wait"],
+                                  ["watch", "--for", "1"], ["results", "r1"], ["cancel", "j1"]], ids=lambda a: a[0])
+def test_no_daemon_is_one_line_and_status_3(args):
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    r = axiscal(*args, "--timeout", "2", endpoint=endpoint, timeout=20)
+    assert r.returncode == 3
+    line = _one_line_error(r)
+    assert "no axiscal daemon" in line and endpoint in line
+    assert r.stdout == ""
+
+
+def test_bad_job_files_are_status_2_before_connecting(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"  # nothing there: the file is checked first
+    r = axiscal("submit", str(tmp_path / "missing.toml"), endpoint=endpoint)
+    assert r.returncode == 2 and "no such job file" in _one_line_error(r)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('kind = "iso230-2"\n[program]\nruns = "five"\n')
+    r = axiscal("submit", str(bad), endpoint=endpoint)
+    assert r.returncode == 2 and "job.program.runs" in _one_line_error(r)
+
+
+# ---- against a running cell ------------------------------------------------------------------
+def test_submit_wait_json_prints_the_metrics_of_results_json(running):
+    ep = running.endpoint
+    r = axiscal("submit", str(EXAMPLES / "seed-pendulum-10x5.toml"), "--wait", "--json", endpoint=ep)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)  # exactly one JSON document on stdout
+    run_id = summary["run_id"]
+    stored = json.loads((running.data_dir / "runs" / run_id / "results.json").read_text())
+    assert summary["metrics"] == stored["axis_parameters"]
+    analyze = axiscal("analyze", str(EXAMPLES / "points-10x5.csv"), "--json")
+    assert analyze.returncode == 0, analyze.stderr
+    assert set(summary["metrics"]) == set(json.loads(analyze.stdout)["metrics"])
+    assert summary["status"] == "ok" and "report.pdf" in summary["artefacts"]
+
+    again = axiscal("results", run_id, "--json", endpoint=ep)
+    assert again.returncode == 0 and json.loads(again.stdout) == summary
+    text = axiscal("results", run_id, endpoint=ep)
+    assert text.returncode == 0 and run_id in text.stdout and f"{summary['metrics']['E']:.3f}" in text.stdout
+
+    pdf = running.tmp_path / "report.pdf"
+    got = axiscal("fetch", run_id, "report.pdf", "--out", str(pdf), endpoint=ep)
+    assert got.returncode == 0, got.stderr
+    assert pdf.read_bytes() == (running.data_dir / "runs" / run_id / "report.pdf").read_bytes()
+    assert pdf.read_bytes()[:5] == b"%PDF-" and "application/pdf" in got.stderr
+    missing = axiscal("fetch", run_id, "nothing.bin", "--out", str(running.tmp_path / "x"), endpoint=ep)
+    assert missing.returncode == 2 and "nothing.bin" in _one_line_error(missing)
+    assert not (running.tmp_path / "x").exists()
+
+
+def test_a_job_the_daemon_rejects_is_status_2_with_the_field(running, tmp_path):
+    f = tmp_path / "far.toml"
+    f.write_text('kind = "iso230-2"\n[program]\nruns = 2\n[program.targets]\nkind = "list"\npositions_mm = [20.0, 250.0]\n')
+    r = axiscal("submit", str(f), "--wait", endpoint=running.endpoint)
+    assert r.returncode == 2
+    assert "job.program.targets" in r.stderr and "250" in r.stderr and "Traceback" not in r.stderr
+    assert r.stdout == ""
+
+
+def test_non_test_job_waits_and_exits_0(running):
+    r = axiscal("submit", str(EXAMPLES / "move.toml"), "--wait", endpoint=running.endpoint)
+    assert r.returncode == 0, r.stderr
+    assert "done" in r.stdout
+
+
+def test_pause_resume_cancel_through_the_cli(running, slow_job):
+    ep = running.endpoint
+    waiting = subprocess.Popen(axiscal_cmd() + ["submit", str(slow_job), "--wait", "--connect", ep],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    job_id = None
+    try:
+        deadline = time.monotonic() + 20
+        while job_id is None:
+            listing = json.loads(axiscal("jobs", "--json", "--active", endpoint=ep).stdout)["jobs"]
+            job_id = next((j["job_id"] for j in listing if j["client"] == "axiscal-cli" and j["job"]["program"]["capture"]["dwell_s"] == 200.0), None)
+            assert time.monotonic() < deadline, "the submitted job never showed up"
+        _until(job_id, ep, "running")
+        r = axiscal("pause", job_id, endpoint=ep)
+        assert r.returncode == 0, r.stderr
+        paused = _until(job_id, ep, "paused")
+        time.sleep(0.3)
+        assert _status(job_id, ep)["points_done"] == paused["points_done"]
+        assert axiscal("resume", job_id, endpoint=ep).returncode == 0
+        _until(job_id, ep, "running")
+        r = axiscal("cancel", job_id, endpoint=ep)
+        assert r.returncode == 0, r.stderr
+        assert _until(job_id, ep, "cancelled")["run_id"]
+        out, err = waiting.communicate(timeout=30)
+        assert waiting.returncode == 1  # the run did not finish ok
+        assert f"job {job_id} cancelled" in err and out == ""
+        again = axiscal("cancel", job_id, endpoint=ep)
+        assert again.returncode == 1 and "nothing to cancel" in _one_line_error(again)
+        unknown = axiscal("pause", "j-nope", endpoint=ep)
+        assert unknown.returncode == 2 and "no job" in _one_line_error(unknown)
+    finally:
+        if waiting.poll() is None:
+            waiting.kill()
+            waiting.wait()
+        if job_id:
+            axiscal("cancel", job_id, endpoint=ep)
+
+
+def test_watch_shows_position_and_progress(running, slow_job):
+    ep = running.endpoint
+    r = axiscal("submit", str(slow_job), endpoint=ep)
+    assert r.returncode == 0, r.stderr
+    job_id = r.stdout.strip()
+    try:
+        info = _until(job_id, ep, "running")
+        deadline = time.monotonic() + 20
+        while _status(job_id, ep)["points_done"] < 1:
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        w = axiscal("watch", "--for", "2", endpoint=ep)
+        assert w.returncode == 0, w.stderr
+        out = w.stdout
+        assert job_id in out and info["run_id"] in out and "running" in out
+        assert "Axis X position" in out and " mm" in out
+        done = int(out.split("/100 points")[0].split()[-1])
+        assert 1 <= done <= 100
+        assert "ETA" in out and "Last point #" in out and "deviation" in out
+        assert "Environment air" in out and "hPa" in out
+        after = _status(job_id, ep)["points_done"]
+        assert done <= after
+    finally:
+        axiscal("cancel", job_id, endpoint=ep)
+    status = axiscal("status", endpoint=ep)
+    assert status.returncode == 0 and "daemon up" in status.stdout and "axis X:" in status.stdout
+
+
+def test_watch_leaves_cleanly_on_ctrl_c(running):
+    p = subprocess.Popen(axiscal_cmd() + ["watch", "--connect", running.endpoint], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=20)
+    assert p.returncode == 0, err
+    assert "Traceback" not in err and "axiscal watch" in out
