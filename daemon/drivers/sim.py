@@ -253,6 +253,7 @@ class SimInterferometerDriver(_Faultable):
         self.decimation = max(1, int(math.ceil(ifm.sample_rate_hz * scale / max_real_rate_hz)))
         self.sample_rate_hz = ifm.sample_rate_hz / self.decimation
         self._seq = 0
+        self._last_read_k = -(2**62)
 
     def interrupt_beam(self, duration_s: float) -> None:
         self.ifm.interrupt_beam(duration_s)
@@ -315,8 +316,9 @@ class SimInterferometerDriver(_Faultable):
     async def read(self, n: int = 1) -> SampleBatch:
         await self._gate()
         d = self.decimation
-        k0 = self._next_k(self.clock.now())
+        k0 = max(self._next_k(self.clock.now()), self._last_read_k + d)  # never hand out a sample twice
         ks = k0 + d * np.arange(max(1, int(n)), dtype=np.int64)
+        self._last_read_k = int(ks[-1])
         await self._wait_until(float(self.ifm.time_of(ks[-1])))
         return self._batch(ks)
 

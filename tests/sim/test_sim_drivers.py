@@ -157,3 +157,11 @@ async def test_error_map_upload_resamples_uneven_tables():
     assert not cell.sim_axes["X"].error_map_enabled
     await m.set_error_map(True)
     assert cell.sim_axes["X"].error_map_enabled
+
+
+async def test_consecutive_reads_never_repeat_a_sample():
+    clock = ManualClock()
+    _, _, i = await connected(clock)
+    first = await i.read(1)
+    second = await i.read(1)  # the clock stands exactly on the first sample's instant
+    assert second.first_index > first.first_index and second.t[0] > first.t[0]
