@@ -78,50 +78,53 @@ class WatchState:
         from rich.table import Table
         from rich.text import Text
 
-        title = Text(f"axiscal watch — cell {self.cell} at {self.endpoint}", style="bold")
-        job = Table.grid(padding=(0, 1))
+        def line(label: str, text: str, style: str = "") -> Text:
+            t = Text()
+            t.append(f"{label:<12}", style="bold")
+            t.append(text, style=style)
+            return t
+
+        rows: list[Any] = [Text(f"axiscal watch — cell {self.cell} at {self.endpoint}", style="bold underline")]
         if self.run_id or self.job_id:
             state = self.job_state + (f" ({self.run_status}: {self.run_reason})" if self.run_status and self.run_reason else "")
-            job.add_row("Job", f"{self.job_id or '-'} {self.job_kind}", "run", self.run_id or "-", state)
+            rows.append(line("Job", f"{self.job_id or '-'} {self.job_kind}  run {self.run_id or '-'}  {state}"))
         else:
-            job.add_row("Job", "no active job")
-        bar = Table.grid(padding=(0, 1))
+            rows.append(line("Job", "no active job"))
         total = self.points_total or None
         eta = "-" if self.eta_wall_s is None else _duration(self.eta_wall_s)
-        bar.add_row("Progress", ProgressBar(total=total or 1, completed=self.points_done if total else 0, width=40),
+        bar = Table.grid(padding=(0, 1))
+        bar.add_row(Text(f"{'Progress':<11}", style="bold"), ProgressBar(total=total or 1, completed=self.points_done if total else 0, width=30),
                     f"{self.points_done}/{self.points_total} points", f"ETA {eta}")
-        axes = Table.grid(padding=(0, 1))
+        rows.append(bar)
         if not self.axes:
-            axes.add_row("Axis", "no axis state yet")
-        for s in self.axes.values():
-            flags = " ".join(n for n, on in (("enabled", s.enabled), ("homed", s.homed), ("moving", s.moving), ("in-position", s.in_position)) if on)
-            faults = ", ".join(s.faults) if s.faults else "none"
-            axes.add_row(f"Axis {s.axis}", f"position {s.position_mm:10.4f} mm", f"velocity {s.velocity_mm_s:8.2f} mm/s", flags or "disabled", f"faults: {faults}")
-        point = Table.grid(padding=(0, 1))
+            rows.append(line("Axis", "no axis state yet"))
+        for st in self.axes.values():
+            flags = " ".join(n for n, on in (("enabled", st.enabled), ("homed", st.homed), ("moving", st.moving), ("in-position", st.in_position)) if on)
+            faults = ("faults: " + ", ".join(st.faults)) if st.faults else "no faults"
+            rows.append(line(f"Axis {st.axis}", f"position {st.position_mm:.4f} mm  {st.velocity_mm_s:.2f} mm/s  {flags or 'disabled'}  {faults}",
+                             "red" if st.faults else ""))
         p = self.last_point
         if p is None:
-            point.add_row("Last point", "-")
+            rows.append(line("Last point", "-"))
         else:
             arrow = "↑" if p.direction == "up" else "↓"
-            point.add_row("Last point", f"#{p.seq + 1}", f"target {p.target_mm:.3f} mm", f"run {p.run + 1} {arrow}",
-                          f"deviation {p.deviation_um:+.3f} µm", "stable" if p.stable else "UNSTABLE")
-        env = Table.grid(padding=(0, 1))
+            rows.append(line("Last point", f"#{p.seq + 1} target {p.target_mm:.3f} mm run {p.run} {arrow}  deviation {p.deviation_um:+.3f} µm"
+                             + ("" if p.stable else "  UNSTABLE")))
         e = self.env
         if e is None:
-            env.add_row("Environment", "-")
+            rows.append(line("Environment", "-"))
         else:
             air = ", ".join(f"{t:.3f}" for t in e.air_temp_c) or "-"
             mat = ", ".join(f"{t:.3f}" for t in e.material_temp_c) or "-"
-            env.add_row("Environment", f"air {air} °C", f"pressure {e.pressure_pa / 100:.2f} hPa", f"humidity {e.humidity_pct:.1f} %",
-                        f"λ {e.wavelength_nm:.5f} nm", f"material {mat} °C")
-        logs = Table.grid(padding=(0, 1))
-        logs.add_row(Text("Log", style="bold"))
+            rows.append(line("Environment", f"air {air} °C  {e.pressure_pa / 100:.2f} hPa  {e.humidity_pct:.1f} %RH  "
+                             f"λ {e.wavelength_nm:.5f} nm  mat. {mat} °C"))
+        rows.append(Text("Log", style="bold"))
         for r in self.log:
             style = {"warning": "yellow", "error": "red", "critical": "bold red"}.get(r.level, "")
-            logs.add_row(Text(f"{time.strftime('%H:%M:%S', time.localtime(r.time))} {r.level:<7} {r.source}: {r.message}", style=style))
+            rows.append(Text(f"  {time.strftime('%H:%M:%S', time.localtime(r.time))} {r.level:<7} {r.source}: {r.message}", style=style))
         if not self.log:
-            logs.add_row("-")
-        return Group(title, job, bar, axes, point, env, logs)
+            rows.append(Text("  -"))
+        return Group(*rows)
 
 
 def _duration(s: float) -> str:

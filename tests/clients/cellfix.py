@@ -75,7 +75,7 @@ class CellProcesses:
         return p
 
     def start_daemon(self) -> None:
-        self._spawn(["daemon", "--config", str(self.config_path), "--log-level", "warning"], "daemon.log")
+        self._spawn(["daemon", "--config", str(self.config_path), "--log-level", "info"], "daemon.log")
 
     def start_worker(self) -> None:
         self._spawn(["worker", "--config", str(self.config_path), "--connect", self.endpoint], "worker.log")

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -199,15 +200,19 @@ def test_watch_shows_position_and_progress(running, slow_job):
         while _status(job_id, ep)["points_done"] < 1:
             assert time.monotonic() < deadline
             time.sleep(0.1)
-        w = axiscal("watch", "--for", "2", endpoint=ep)
-        assert w.returncode == 0, w.stderr
-        out = w.stdout
+        w = subprocess.Popen(axiscal_cmd() + ["watch", "--for", "2", "--connect", ep], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        time.sleep(1.0)
+        queued = axiscal("submit", str(EXAMPLES / "home.toml"), endpoint=ep).stdout.strip()  # a log line to show
+        out, err = w.communicate(timeout=30)
+        assert w.returncode == 0, err
+        assert f"accepted job {queued}" in out  # the log tail
         assert job_id in out and info["run_id"] in out and "running" in out
-        assert "Axis X position" in out and " mm" in out
+        assert "Axis X" in out and "position" in out and " mm" in out
         done = int(out.split("/100 points")[0].split()[-1])
         assert 1 <= done <= 100
-        assert "ETA" in out and "Last point #" in out and "deviation" in out
-        assert "Environment air" in out and "hPa" in out
+        assert re.search(r"ETA \d+:\d\d:\d\d", out) and re.search(r"Last point +#\d+ target [\d.]+ mm run \d [↑↓] +deviation [+-][\d.]+ µm", out)
+        assert "Environment" in out and "hPa" in out
         after = _status(job_id, ep)["points_done"]
         assert done <= after
     finally:
