@@ -14,7 +14,8 @@ from .clientopts import EXIT_FAILED, EXIT_HELP, EXIT_OK, CellTarget, cell_option
 @click.argument("job_file", metavar="JOB", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--wait", "wait", is_flag=True, help="Follow the job to its end (progress on stderr); exit 0 only if it finished ok.")
 @click.option("--json", "as_json", is_flag=True,
-              help="Print JSON on stdout: the job id (without --wait) or the run's result summary (metrics as `axiscal analyze --json`).")
+              help="Print one JSON object on stdout: the Accepted reply (without --wait), the run's result summary "
+                   "(metrics as `axiscal analyze --json`), or the final JobInfo of a job that did not end ok.")
 @click.option("--client", "client_name", default="axiscal-cli", show_default=True, help="Who submits (recorded with the job).")
 @click.option("--max-wait", type=click.FloatRange(min=0, min_open=True), default=None, metavar="SECONDS",
               help="With --wait: give up after this long (exit 1); default: wait as long as it takes.")

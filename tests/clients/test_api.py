@@ -260,3 +260,16 @@ async def _until(c: Cell, job_id: str, state: str, timeout: float = 20.0) -> Non
         assert info.state not in ("done", "failed", "cancelled"), f"job ended {info.state} before {state}"
         assert time.monotonic() < deadline, f"job is {info.state}, not {state}"
         await asyncio.sleep(0.02)
+
+
+async def test_wrong_cell_name_and_a_vanished_daemon_are_no_daemon(tmp_path, port):
+    async with InProcessCell(tmp_path, port) as cell:
+        with pytest.raises(NoDaemon, match="'cell9'"):
+            await Cell.connect(cell.endpoint, cell="cell9", timeout_s=1)
+        c = await Cell.connect(cell.endpoint, timeout_s=2)
+        assert await c.jobs() == []
+    try:  # the daemon is gone now
+        with pytest.raises(NoDaemon):
+            await c.jobs()
+    finally:
+        await c.close()
