@@ -449,12 +449,7 @@ class Cell:
                 left = poll_s if deadline is None else min(poll_s, deadline - time.monotonic())
                 if left <= 0:
                     raise ClientTimeout(f"job {job_id} is still {info.state} after {timeout_s:g} s")
-                try:  # wake early when a run stops
-                    ev = await asyncio.wait_for(stops.__anext__(), left)
-                    if not isinstance(ev, RunStop):
-                        stops.pending()
-                except (asyncio.TimeoutError, StopAsyncIteration):
-                    pass
+                await _until_stop_or(stops, left)  # poll every poll_s, at once when a run stops
         finally:
             stops.close()
 
@@ -578,6 +573,18 @@ class Cell:
     def samples(self, maxlen: int = TELEMETRY_QUEUE) -> Subscription[SampleBatch]:
         """Interferometer sample batches (``seq`` shows gaps)."""
         return self._subscribe(self.keys.ifm_samples(), SampleBatch, maxlen)
+
+
+async def _until_stop_or(events: Subscription, seconds: float) -> None:
+    """Sleep ``seconds``, or less if a RunStop arrives on ``events`` (other events are skipped)."""
+    end = time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        try:
+            ev = await asyncio.wait_for(events.__anext__(), left)
+        except (asyncio.TimeoutError, StopAsyncIteration):
+            return
+        if isinstance(ev, RunStop):
+            return
 
 
 def _is_message(data: bytes) -> bool:
