@@ -322,6 +322,7 @@ class Daemon:
                 await motion.set_error_map(True)
                 return "done", f"error map of {len(table.positions_mm)} points on"
         except asyncio.CancelledError:
+            rec.control.stopping = True
             try:
                 await asyncio.wait_for(asyncio.shield(motion.halt()), 2.0)
             except (DriverError, OSError, asyncio.TimeoutError):

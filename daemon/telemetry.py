@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 from axiscal.schemas import AxisState, EnvReading, Keys, LogRecord
 
+from .aio import cancel_all
 from .bus import Bus
 from .clock import Clock
 from .drivers.base import ConnectionLost, DriverError, Interferometer, MotionController
@@ -84,10 +85,7 @@ class Telemetry:
         ]
 
     async def stop(self) -> None:
-        for t in self._tasks:
-            t.cancel()
-        if self._tasks:
-            await asyncio.gather(*self._tasks, return_exceptions=True)
+        await cancel_all(self._tasks)
         self._tasks = []
 
     async def _axes(self) -> None:

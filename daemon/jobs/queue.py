@@ -26,6 +26,7 @@ import msgspec
 from axiscal.schemas import Accepted, ControlReply, IsoTestJob, JobInfo, JobList, JobRequest, JobState, ZeroJob
 
 from ..sequencer.control import RunControl
+from ..aio import cancel_all
 from .store import JobStore
 
 log = logging.getLogger("axiscal.daemon.jobs")
@@ -101,9 +102,10 @@ class JobQueue:
         running = [r for r in self.jobs.values() if r.task is not None and not r.task.done()]
         for rec in running:
             rec.control.stop_reason = "shutdown"
-            rec.task.cancel()
-        if running:
-            await asyncio.wait([r.task for r in running], timeout=timeout)
+        await cancel_all([r.task for r in running], timeout, acknowledged=self._acknowledged)
+
+    def _acknowledged(self, task: asyncio.Task) -> bool:
+        return any(r.task is task and r.control.stopping for r in self.jobs.values())
 
     # ---- queries ------------------------------------------------------------------
     def get(self, job_id: str) -> JobInfo | None:
@@ -162,10 +164,8 @@ class JobQueue:
                 return reply(True)
             if state in ACTIVE and rec.task is not None:
                 rec.control.stop_reason = "cancel"
-                rec.task.cancel()
-                try:
-                    await asyncio.wait_for(asyncio.shield(rec.done.wait()), 10.0)
-                except asyncio.TimeoutError:
+                await cancel_all([rec.task], 10.0, acknowledged=self._acknowledged)
+                if not rec.task.done():
                     return reply(True, "cancel requested; the job is still stopping")
                 return reply(True)
             return reply(False, f"job is {state}; nothing to cancel")
@@ -213,6 +213,7 @@ class JobQueue:
         rec.done = asyncio.Event()
         self.update(rec, state="running", started_at=self.now(), finished_at=None, reason="")
         rec.task = asyncio.get_running_loop().create_task(self._run(rec), name=f"job {rec.info.job_id}")
+        rec.task.add_done_callback(lambda _t: self._schedule())  # once the task is done, its resources are free
 
     async def _run(self, rec: JobRecord) -> None:
         try:
@@ -229,8 +230,6 @@ class JobQueue:
             rec.resume = False
             self.update(rec, state=state, reason=reason, finished_at=self.now())
         rec.done.set()
-        if self._started:
-            self._schedule()
 
     def _changed(self, info: JobInfo) -> None:
         if self.on_change is not None:

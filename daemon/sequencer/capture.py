@@ -64,11 +64,17 @@ async def dwell(ifm: Interferometer, clock: Clock, cap: DwellCapture) -> Window:
     """``cap.samples`` readings, one at the end of each of ``samples`` equal slices of the dwell."""
     w = Window()
     step = cap.dwell_s / cap.samples
-    for _ in range(cap.samples):
-        if step > 0:
-            await clock.sleep(step)
+    t0 = clock.now()
+    for k in range(1, cap.samples + 1):
+        await _sleep_until(clock, t0 + k * step)  # a grid, so sleep latency does not add up
         w.add(await ifm.read(1))
     return w
+
+
+async def _sleep_until(clock: Clock, t: float) -> None:
+    dt = t - clock.now()
+    if dt > 0:
+        await clock.sleep(dt)
 
 
 async def stability(ifm: Interferometer, clock: Clock, cap: StabilityCapture, channel: int) -> Window:
@@ -77,9 +83,12 @@ async def stability(ifm: Interferometer, clock: Clock, cap: StabilityCapture, ch
     w = Window()
     step = cap.min_time_s / cap.samples
     window_mm = cap.window_um / 1000.0
-    t_end = clock.now() + cap.timeout_s
+    t0 = clock.now()
+    t_end = t0 + cap.timeout_s
+    k = 0
     while True:
-        await clock.sleep(step)
+        k += 1
+        await _sleep_until(clock, t0 + k * step)
         w.add(await ifm.read(1))
         if len(w.t) >= cap.samples:
             last = w.tail(cap.samples)
@@ -89,6 +98,8 @@ async def stability(ifm: Interferometer, clock: Clock, cap: StabilityCapture, ch
             if max(values) - min(values) <= window_mm:
                 return last
         if clock.now() >= t_end:
+            if len(w.t) < cap.samples:
+                w.add(await ifm.read(cap.samples - len(w.t)))
             last = w.tail(cap.samples)
             last.stable = False
             return last

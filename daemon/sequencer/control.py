@@ -20,6 +20,7 @@ class RunControl:
         self.paused = False
         self.resume_reason = ""
         self.stop_reason: Literal["cancel", "shutdown"] | None = None
+        self.stopping = False  # the job caught the cancel and is cleaning up: do not cancel it again
         self._resume = asyncio.Event()
 
     def request_pause(self, reason: str = "paused by a client") -> None:

@@ -43,6 +43,9 @@ from axiscal.schemas import (
     TestProgram,
 )
 
+from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST
+
+from ..aio import uncancellable
 from ..clock import Clock
 from ..drivers.base import ConnectionLost, DeviceTimeout, DriverError, Interferometer, MotionController, MotionFault, MotionParams
 from ..journal import RunJournal, read_points
@@ -51,6 +54,10 @@ from .control import RunControl
 from .plan import build_plan, check_limits, resolve_targets
 
 log = logging.getLogger("axiscal.daemon.runner")
+
+
+#: times one capture may zero again after a beam break before the run pauses instead
+MAX_REZEROS = 2
 
 
 class RunFailed(Exception):
@@ -119,6 +126,7 @@ class TestRunner:
         self._done_at_start = 0
         self._ch = self.program.interferometer.channel
         self._last_position: float | None = None
+        self._count_lost = False  # the beam is back but the readings are invalid until a new zero
 
     # ---- the run ----------------------------------------------------------------------
     async def run(self) -> RunStop:
@@ -127,21 +135,26 @@ class TestRunner:
         try:
             await self._run()
         except asyncio.CancelledError:
+            self.control.stopping = True
             status = "interrupted" if self.control.stop_reason == "shutdown" else "aborted"
             reason = "daemon shut down; resume the job to continue" if status == "interrupted" else "cancelled by a client"
-            await self._halt()
         except (RunFailed, DriverError) as exc:
             status, reason = "failed", _reason(exc)
-            await self._halt()
         except Exception as exc:  # noqa: BLE001 - a bug must still stop the axis and end the run
             log.exception("run %s failed unexpectedly", self.run_id)
             status, reason = "failed", f"internal error: {type(exc).__name__}: {exc}"
+        self.control.stopping = True
+        return await uncancellable(self._end(status, reason))
+
+    async def _end(self, status: RunStatus, reason: str) -> RunStop:
+        if status != "ok":
             await self._halt()
         stop = RunStop(run_id=self.run_id, time=self.clock.now(), status=status, reason=reason, points=self.done)
         if self.journal is not None:
-            await asyncio.shield(asyncio.to_thread(self._finish_journal, stop))
+            await asyncio.to_thread(self._finish_journal, stop)
         self.hooks.emit(stop)
-        log.info("run %s ended %s with %d/%d points%s", self.run_id, status, self.done, self.total, f": {reason}" if reason else "")
+        log.info("run %s ended %s with %d/%d points%s", self.run_id, status, self.done, self.total, f": {reason}" if reason else "",
+                 extra={"run_id": self.run_id, "job_id": self.job_id})
         return stop
 
     def _finish_journal(self, stop: RunStop) -> None:
@@ -279,7 +292,9 @@ class TestRunner:
         await self._move(pos)
 
     async def _checkpoint(self) -> None:
-        """Between moves: honour a client's pause (the axis stands still meanwhile)."""
+        """Between moves: honour a stop that a racing ``wait_for`` swallowed, and a client's pause."""
+        if self.control.stop_reason is not None:
+            raise asyncio.CancelledError()
         if not self.control.pause_requested:
             return
         await self._pause(self.control.pause_reason or "paused by a client", watch_signal=False)
@@ -315,12 +330,15 @@ class TestRunner:
                     probe = await self._call(self.ifm.read(1))
                 except DriverError:
                     continue
-                if probe.status and all(s == 0 for s in probe.status):
+                if probe.status and not any(s & SIGNAL_BEAM_LOST for s in probe.status):
+                    # beam back; readings still flagged (a latched error, a lost count) need a new zero
+                    self._count_lost = any(s != 0 for s in probe.status)
                     return "interferometer signal is back"
 
     async def _capture(self, idx: int, mv: PlannedMove, t_move: float) -> None:
         t_in = self.clock.now()
         attempt = 0
+        rezeros = 0
         first_failure: float | None = None
         while True:
             await self._settle()
@@ -339,6 +357,15 @@ class TestRunner:
                 if window.signal_ok:
                     break
                 problem = f"interferometer signal lost (status 0x{window.bad_status():x})"
+                if window.status[-1] and not window.status[-1] & SIGNAL_BEAM_LOST and rezeros < MAX_REZEROS:
+                    # the beam is back but the instrument flags its readings (its count is not to be
+                    # trusted after the break): reference again at the datum, approach again, capture
+                    rezeros += 1
+                    attempt += 1
+                    log.warning("run %s: %s at %g mm after a beam break; zeroing again at the datum", self.run_id, problem, mv.position_mm)
+                    t_move, t_in = await self._reference_again(idx, mv)
+                    first_failure = None
+                    continue
             now = self.clock.now()
             first_failure = now if first_failure is None else first_failure
             attempt += 1
@@ -351,11 +378,14 @@ class TestRunner:
                 f"waiting for the signal or a client's resume",
                 watch_signal=True,
             )
-            # approach the target again from its side: back past it to the overrun side first
-            await self._approach_side(idx)
-            t_move = self.clock.now()
-            await self._move(mv.position_mm)
-            t_in = self.clock.now()
+            if self._count_lost:
+                t_move, t_in = await self._reference_again(idx, mv)
+            else:
+                # approach the target again from its side: back past it to the overrun side first
+                await self._approach_side(idx)
+                t_move = self.clock.now()
+                await self._move(mv.position_mm)
+                t_in = self.clock.now()
             first_failure = None
         env = await self._call(self.ifm.environment())
         snap = await self._call(self.motion.state())
@@ -365,6 +395,20 @@ class TestRunner:
         self.done += 1
         self.hooks.emit(PointCaptured(run_id=self.run_id, point=point))
         self._progress()
+
+    async def _reference_again(self, idx: int, mv: PlannedMove) -> tuple[float, float]:
+        """Zero again at the datum (as at the start), then approach the capture from its side."""
+        self._count_lost = False
+        if self.program.interferometer.zero_at_datum:
+            await self._zero_at_datum()
+        else:
+            clear = getattr(self.ifm, "clear_error", None)
+            if clear is not None:
+                await self._call(clear())
+        await self._approach_side(idx)
+        t_move = self.clock.now()
+        await self._move(mv.position_mm)
+        return t_move, self.clock.now()
 
     def _journal_window(self, w: Window, attempt: int) -> None:
         assert self.journal is not None
