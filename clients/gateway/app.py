@@ -13,6 +13,7 @@ from pathlib import Path
 
 from aiohttp import web
 
+from .appkeys import CONFIG, HUB, LINK, TOKENS
 from .auth import TokenTable
 from .config import GatewayConfig, check_listen
 from .errors import json_errors
@@ -47,13 +48,13 @@ async def index(request: web.Request) -> web.FileResponse:
 def create_app(cfg: GatewayConfig) -> web.Application:
     """The gateway for one cell. Its cell link opens in the background on startup."""
     app = web.Application(middlewares=[json_errors, security_headers], client_max_size=4 * 1024 * 1024)
-    app["config"] = cfg
-    app["tokens"] = TokenTable(cfg.tokens)
+    app[CONFIG] = cfg
+    app[TOKENS] = TokenTable(cfg.tokens)
     hub = EventHub(cfg.trace_rate_hz)
     link = CellLink(cfg)
     link.on_connect(hub.attach)
-    app["hub"] = hub
-    app["link"] = link
+    app[HUB] = hub
+    app[LINK] = link
 
     register(app)
     app.router.add_get("/", index)

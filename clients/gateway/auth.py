@@ -17,6 +17,7 @@ from collections.abc import Awaitable, Callable
 
 from aiohttp import web
 
+from .appkeys import ROLE, TOKENS
 from .config import PERMISSIONS, Role
 from .errors import http_error
 
@@ -64,7 +65,7 @@ def guard(handler: Handler, permission: str, *, query_token: bool = False) -> Ha
     """Wrap a route handler: 401 without a valid token, 403 without ``permission``."""
 
     async def guarded(request: web.Request) -> web.StreamResponse:
-        tokens: TokenTable = request.app["tokens"]
+        tokens = request.app[TOKENS]
         token = request_token(request, query=query_token)
         role = tokens.role(token)
         if role is None:
@@ -74,7 +75,7 @@ def guard(handler: Handler, permission: str, *, query_token: bool = False) -> Ha
             return resp
         if permission not in PERMISSIONS[role]:
             return http_error(403, "token", f"a {role} token may not {_verb(permission)}; use an operator token")
-        request["role"] = role
+        request[ROLE] = role
         return await handler(request)
 
     guarded.__name__ = getattr(handler, "__name__", "guarded")

@@ -11,7 +11,6 @@ import json
 import logging
 
 from aiohttp import web
-
 from axiscal.clients import (
     BadReply,
     ClientError,

@@ -22,7 +22,6 @@ import time
 from collections.abc import Iterable
 
 import msgspec
-
 from axiscal.clients import Cell, ClientError, Subscription
 from axiscal.schemas import AxisState, EnvReading, RunStart, SampleBatch
 
@@ -41,6 +40,11 @@ PRESENCE_PERIOD_S = 1.0
 BATCHES_PER_S = 20.0  # the daemon's sample batches per real second
 
 _enc = msgspec.json.Encoder()
+
+
+def kind_of(msg: msgspec.Struct) -> str:
+    """A message's ``kind`` tag (a msgspec tag is class config, not an attribute)."""
+    return str(type(msg).__struct_config__.tag)
 
 
 def frame(event_id: str, kind: str, data: bytes) -> bytes:
@@ -130,7 +134,7 @@ class EventHub:
     def _relay(self, msg) -> None:
         if isinstance(msg, RunStart):
             self.observable = msg.program.interferometer.channel
-        self.publish(msg.kind, _enc.encode(msg))
+        self.publish(kind_of(msg), _enc.encode(msg))
 
     def _on_axis(self, msg: AxisState) -> None:
         data = _enc.encode(msg)
@@ -216,4 +220,4 @@ class EventHub:
         self.listeners.clear()
 
 
-__all__ = ["EVENT_KINDS", "EventHub", "Listener", "RELIABLE", "RUN_KINDS", "frame"]
+__all__ = ["EVENT_KINDS", "RELIABLE", "RUN_KINDS", "EventHub", "Listener", "frame", "kind_of"]

@@ -14,7 +14,6 @@ from functools import lru_cache
 from typing import Any
 
 import msgspec
-
 from axiscal.schemas import AxisState, EnvReading, LogRecord, ResultSummary, RunEvent
 
 from .config import GatewayConfig

@@ -17,7 +17,6 @@ from typing import Any
 
 import msgspec
 from aiohttp import web
-
 from axiscal.clients import ClientError, ClientTimeout, request_from_dict
 from axiscal.schemas import (
     Accepted,
@@ -32,11 +31,11 @@ from axiscal.schemas import (
     RunList,
 )
 
+from .appkeys import CONFIG, HUB, LINK, ROLE, TOKENS
 from .auth import COOKIE, guard
 from .config import PERMISSIONS, GatewayConfig
 from .errors import client_error_response, error_body, http_error, json_body_error
-from .hub import EVENT_KINDS, EventHub
-from .link import CellLink
+from .hub import EVENT_KINDS
 from .models import Health, SessionInfo, SessionRequest
 
 log = logging.getLogger("axiscal.gateway")
@@ -73,12 +72,11 @@ def ok_json(msg: Any, status: int = 200, headers: dict[str, str] | None = None) 
 
 
 def _cfg(request: web.Request) -> GatewayConfig:
-    return request.app["config"]
+    return request.app[CONFIG]
 
 
 def _cell(request: web.Request):
-    link: CellLink = request.app["link"]
-    return link.get()
+    return request.app[LINK].get()
 
 
 # ---- jobs ----------------------------------------------------------------------------------
@@ -94,7 +92,7 @@ async def submit_job(request: web.Request) -> web.Response:
     if not isinstance(data, dict):
         return http_error(422, "$", f"a job is a JSON object, not {type(data).__name__}")
     try:
-        req = request_from_dict(data, client=f"http {request['role']} {request.remote or ''}".strip())
+        req = request_from_dict(data, client=f"http {request[ROLE]} {request.remote or ''}".strip())
         accepted = await _cell(request).submit_reply(req)
     except ClientError as exc:
         return client_error_response(exc)
@@ -190,7 +188,7 @@ async def events(request: web.Request) -> web.StreamResponse:
     ``?kinds=start,stop`` limits the stream; run events and results carry an ``id:`` and are
     replayed after a reconnect (``Last-Event-ID``). A comment line every ``heartbeat_s``.
     """
-    hub: EventHub = request.app["hub"]
+    hub = request.app[HUB]
     wanted = [k for k in request.query.get("kinds", "").split(",") if k]
     unknown = [k for k in wanted if k not in EVENT_KINDS]
     if unknown:
@@ -206,7 +204,7 @@ async def events(request: web.Request) -> web.StreamResponse:
         while True:
             try:
                 chunk = await asyncio.wait_for(listener.queue.get(), heartbeat)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 await resp.write(b": heartbeat\n\n")
                 continue
             if chunk is None:  # lagged too far, or the gateway is stopping
@@ -232,7 +230,7 @@ async def login(request: web.Request) -> web.Response:
         return http_error(422, "token", str(exc))
     except msgspec.DecodeError:
         return http_error(422, "$", 'the body is {"token": "..."}')
-    role = request.app["tokens"].role(body.token)
+    role = request.app[TOKENS].role(body.token)
     if role is None:
         return http_error(401, "token", "unknown token")
     resp = ok_json(_session_info(request, role))
@@ -242,7 +240,7 @@ async def login(request: web.Request) -> web.Response:
 
 async def session(request: web.Request) -> web.Response:
     """Who this token is: role and permissions."""
-    return ok_json(_session_info(request, request["role"]))
+    return ok_json(_session_info(request, request[ROLE]))
 
 
 async def logout(request: web.Request) -> web.Response:
@@ -254,7 +252,7 @@ async def logout(request: web.Request) -> web.Response:
 
 async def health(request: web.Request) -> web.Response:
     """Whether the cell is reachable, and which analysis workers are up."""
-    link: CellLink = request.app["link"]
+    link = request.app[LINK]
     cfg = _cfg(request)
     try:
         cell = link.get()
@@ -268,7 +266,7 @@ async def openapi_doc(request: web.Request) -> web.Response:
     """This API as an OpenAPI 3.1 document."""
     from .openapi import openapi
 
-    return web.json_response(openapi(request.app["config"]))
+    return web.json_response(openapi(request.app[CONFIG]))
 
 
 # ---- the table -------------------------------------------------------------------------------
