@@ -205,8 +205,14 @@ class DaemonProcess:
 
     def __init__(self, tmp_path: Path, port: int, time_scale: float = 1000.0):
         self.config_path = tmp_path / "cell.toml"
-        cfg = cell_config(tmp_path / "var", port, time_scale)
-        self.config_path.write_text(tomli_w.dumps(msgspec.to_builtins(cfg)), encoding="utf-8")
+        cfg = {
+            "cell": "cell1",
+            "data_dir": str(tmp_path / "var"),
+            "time_scale": time_scale,
+            "zenoh": {"listen": [f"tcp/127.0.0.1:{port}"], "connect": [], "multicast_scouting": False},
+            "axes": {"X": {"driver": "sim", "home_on_start": False}},
+        }
+        self.config_path.write_text(tomli_w.dumps(cfg), encoding="utf-8")
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.data_dir = tmp_path / "var"
         self.log_path = tmp_path / "daemon.log"
