@@ -7,10 +7,12 @@ command keeps three things in step:
   by every service through ``transport.auth.usrpwd.dictionary_file``;
 * the roles file beside it (``credentials.roles.toml``: ``user = "operator"``) — the
   dictionary has no room for a role, and Zenoh's ACL names users, not roles;
-* the rendered Zenoh configs (``zenoh-<user>.json5``): for a ``service`` user its own
-  credentials, the dictionary and the ``access_control`` block rendered from
-  ``deploy/zenoh/acl-template.json5`` with each role's users; for an ``operator`` or
-  ``viewer`` only its own credentials (a client enforces nothing, the services do).
+* the rendered Zenoh configs (``zenoh-<user>.json5``): for the *listener* (the service
+  the others connect to: the daemon; in the fleet layout the router,
+  ``zenohd-router.json5``) its credentials, the dictionary and the ``access_control``
+  block rendered from ``deploy/zenoh/acl-template.json5`` with each role's users; for
+  everyone else (worker, gateway, operators, viewers) only its own credentials. Zenoh
+  checks usrpwd on the accepting side only, so only a listener can enforce roles.
 
 Every file holding a password is written 0600, atomically. JSON5 files are read through
 Zenoh's own parser (what a service will load is what we read), so there is no second
@@ -268,17 +270,25 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def service_config(user: str, password: str, dictionary_file: str, acl: dict[str, Any],
-                   base: dict[str, Any] | None = None) -> dict[str, Any]:
-    """A service's Zenoh config: it authenticates as ``user`` and checks every remote against
-    the dictionary and the ACL."""
+def listener_config(user: str, password: str, dictionary_file: str, acl: dict[str, Any],
+                    base: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The Zenoh config of the service that others connect to (the daemon on a single machine).
+
+    Zenoh's usrpwd check runs on the accepting side only — a connecting session never
+    learns the username of the one it connects to — so the ACL belongs to the listener:
+    it checks every remote against the dictionary and the access control. ``user`` /
+    ``password`` authenticate its own outgoing links (to the plant router).
+    """
     own = {"transport": {"auth": {"usrpwd": {"user": user, "password": password, "dictionary_file": dictionary_file}}},
            "access_control": acl}
     return _merge(base or {}, own)
 
 
-def client_config(user: str, password: str, base: dict[str, Any] | None = None) -> dict[str, Any]:
-    """An operator's or viewer's Zenoh config: its own credentials only."""
+def credentials_config(user: str, password: str, base: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The Zenoh config of a connecting user (worker, gateway, CLI, viewers): its own credentials only.
+
+    An ACL here would see the listener as an unknown remote and deny it everything.
+    """
     return _merge(base or {}, {"transport": {"auth": {"usrpwd": {"user": user, "password": password}}}})
 
 
@@ -290,8 +300,31 @@ def router_config(dictionary_file: str, acl: dict[str, Any], base: dict[str, Any
     return _merge(base or {"mode": "router"}, {"transport": {"auth": {"usrpwd": usrpwd}}, "access_control": acl})
 
 
+def with_uplink(acl: dict[str, Any], protocols: list[str] | tuple[str, ...] = (), interfaces: list[str] | tuple[str, ...] = ()) -> dict[str, Any]:
+    """Trust the link to the plant router like a service: a daemon that connects to the
+    router cannot learn the router's username (only the accepting side checks usrpwd), so
+    the router is recognised by its link instead — its protocol (``tls``, when the local
+    clients use tcp) or the network interface (the plant NIC, when they use ``lo``). The
+    router itself enforces the same ACL on everything coming from the plant."""
+    if not protocols and not interfaces:
+        return acl
+    subject: dict[str, Any] = {"id": "uplink"}
+    if protocols:
+        subject["link_protocols"] = list(protocols)
+    if interfaces:
+        subject["interfaces"] = list(interfaces)
+    rules = sorted({r for pol in acl.get("policies", []) if "service" in pol.get("subjects", []) for r in pol.get("rules", [])})
+    if not rules:
+        raise CredentialsError("the ACL template has no policy for the service subject to give the uplink")
+    return {**acl, "subjects": [*acl["subjects"], subject],
+            "policies": [*acl["policies"], {"id": "uplink", "subjects": ["uplink"], "rules": rules}]}
+
+
 def _dump(cfg: dict[str, Any], header: str) -> str:
     return f"// {header}\n// Written by `axiscal credentials`; it holds a password: keep it 0600.\n" + json.dumps(cfg, indent=2) + "\n"
+
+
+DEFAULT_LISTENERS = ("daemon",)
 
 
 def render_all(
@@ -301,14 +334,19 @@ def render_all(
     template: str | os.PathLike | None = None,
     prefix: str = DEFAULT_PREFIX,
     dictionary_path: str | None = None,
-    service_base: str | os.PathLike | None = None,
+    listeners: list[str] | tuple[str, ...] | None = None,
+    listener_base: str | os.PathLike | None = None,
     client_base: str | os.PathLike | None = None,
     router_base: str | os.PathLike | None = None,
     router_user: str | None = None,
+    uplink_protocols: list[str] | tuple[str, ...] = (),
+    uplink_interfaces: list[str] | tuple[str, ...] = (),
 ) -> list[Path]:
     """Write ``zenoh-<user>.json5`` for every user (and ``zenohd-router.json5`` with a router base).
 
-    ``dictionary_path``: the credentials file's path as the services will see it (e.g.
+    ``listeners``: the service users others connect to (default: ``daemon`` if it exists);
+    their configs hold the dictionary and the ACL, every other user's only its credentials.
+    ``dictionary_path``: the credentials file's path as the listener will see it (e.g.
     ``/etc/axiscal/credentials.txt``); default: this file's absolute path.
     """
     users, roles = load(cred_file)
@@ -316,19 +354,30 @@ def render_all(
     if not tpl.is_file():
         raise CredentialsError(f"{tpl}: no ACL template; pass --template deploy/zenoh/acl-template.json5")
     acl = render_acl(tpl, roles, prefix)
+    if listeners:
+        missing = [u for u in listeners if roles.get(u) != "service"]
+        if missing:
+            raise CredentialsError(f"listener {', '.join(missing)} must exist with role service "
+                                   f"(axiscal credentials add {missing[0]} --role service)")
+        chosen = set(listeners)
+    else:
+        chosen = {u for u in DEFAULT_LISTENERS if roles.get(u) == "service"}
     dictionary = dictionary_path or str(Path(cred_file).resolve())
     out = Path(out_dir) if out_dir is not None else Path(cred_file).resolve().parent
-    sbase = read_zenoh_file(service_base) if service_base else None
+    lbase = read_zenoh_file(listener_base) if listener_base else None
     cbase = read_zenoh_file(client_base) if client_base else None
+    listener_acl = with_uplink(acl, uplink_protocols, uplink_interfaces)
     written: list[Path] = []
     for user in sorted(users):
         role = roles[user]
-        if role == "service":
-            cfg = service_config(user, users[user], dictionary, acl, sbase)
+        if user in chosen:
+            cfg = listener_config(user, users[user], dictionary, listener_acl, lbase)
+            what = f"Zenoh config of {user} (role {role}; checks every remote against the ACL)"
         else:
-            cfg = client_config(user, users[user], cbase)
+            cfg = credentials_config(user, users[user], cbase)
+            what = f"Zenoh config of {user} (role {role}; its credentials only)"
         path = out / f"zenoh-{user}.json5"
-        _write_private(path, _dump(cfg, f"Zenoh config of {user} (role {role})"))
+        _write_private(path, _dump(cfg, what))
         written.append(path)
     if router_base is not None:
         ruser = rpw = None
@@ -364,8 +413,14 @@ def _render_options(fn):
         click.option("--template", type=click.Path(dir_okay=False, exists=True), help="ACL template (default: deploy/zenoh/acl-template.json5)."),
         click.option("--prefix", default=DEFAULT_PREFIX, show_default=True, help="Key prefix of the cell (the cell config's `prefix`)."),
         click.option("--dictionary-path", help="Path of the credentials file on the service machine (default: --file's absolute path)."),
-        click.option("--service-base", type=click.Path(dir_okay=False, exists=True), help="Zenoh config the service configs start from (e.g. cell-to-router-tls.json5)."),
-        click.option("--client-base", type=click.Path(dir_okay=False, exists=True), help="Zenoh config the operator/viewer configs start from."),
+        click.option("--listener", "listeners", multiple=True, metavar="USER",
+                     help="Service user others connect to; its config gets the dictionary and the ACL (default: daemon)."),
+        click.option("--listener-base", type=click.Path(dir_okay=False, exists=True), help="Zenoh config the listener's starts from (e.g. cell-to-router-tls.json5)."),
+        click.option("--client-base", type=click.Path(dir_okay=False, exists=True), help="Zenoh config every other user's starts from."),
+        click.option("--uplink-protocol", "uplink_protocols", multiple=True, metavar="PROTO",
+                     help="Trust the listener's link to the plant router by protocol (e.g. tls; fleet layout)."),
+        click.option("--uplink-interface", "uplink_interfaces", multiple=True, metavar="NIC",
+                     help="Trust the listener's link to the plant router by network interface (e.g. eth0)."),
         click.option("--router-base", type=click.Path(dir_okay=False, exists=True), help="Also write zenohd-router.json5 from this router config (fleet layout)."),
         click.option("--router-user", help="Service user the router authenticates as (needed when the cells check the router)."),
     ]
@@ -375,6 +430,7 @@ def _render_options(fn):
 
 
 def _render(cred_file, **kw) -> None:
+    kw = {k: (list(v) if isinstance(v, tuple) else v) for k, v in kw.items()}
     for path in render_all(cred_file, **kw):
         click.echo(f"wrote {path}")
 
@@ -488,7 +544,9 @@ __all__ = [
     "render_all",
     "roles_path",
     "router_config",
-    "service_config",
+    "credentials_config",
+    "listener_config",
+    "with_uplink",
     "write_credentials",
     "write_roles",
 ]
