@@ -1,0 +1,173 @@
+"""Latency from the last captured point to the published certificate, for the seed's 10 × 5 program.
+
+Set-up as deployed: the acquisition daemon (here in this process, on the simulator at a
+high time scale) and ``axiscal worker`` as its own process on the same data dir. A bus
+client of this process notes when the last ``PointCaptured`` arrives and when the
+``ResultSummary`` (published after report.pdf is written) arrives. Prints one row per
+run and a summary; the target is < 3 s on a 2-core machine.
+
+    python benchmarks/bench_pdf_latency.py [--runs 3] [--time-scale 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import msgspec
+import zenoh
+
+from axiscal.daemon.bus import session_config
+from axiscal.daemon.config import SimAxisConfig, default_config
+from axiscal.daemon.service import Daemon
+from axiscal.schemas import (
+    Accepted,
+    DwellCapture,
+    IsoTestJob,
+    JobInfo,
+    JobRequest,
+    Keys,
+    PointCaptured,
+    ResultSummary,
+    RunEvent,
+    RunStop,
+    SubmitReply,
+    TargetRange,
+    TestProgram,
+    encode,
+)
+
+KEYS = Keys()
+
+
+def seed_program() -> TestProgram:
+    return TestProgram(targets=TargetRange(first_mm=10.0, last_mm=163.0, count=10), runs=5, sequence="pendulum",
+                       capture=DwellCapture(settle_s=0.5, dwell_s=6.0, samples=10))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Probe:
+    def __init__(self, endpoint: str):
+        self.session = zenoh.open(session_config(connect=[endpoint]))
+        self.last_point: dict[str, float] = {}
+        self.stop: dict[str, float] = {}
+        self.result: dict[str, float] = {}
+        self.metrics: dict[str, dict] = {}
+        dec = msgspec.msgpack.Decoder(RunEvent)
+        rdec = msgspec.msgpack.Decoder(ResultSummary)
+
+        def on_event(sample) -> None:
+            t = time.monotonic()
+            ev = dec.decode(sample.payload.to_bytes())
+            if isinstance(ev, PointCaptured):
+                self.last_point[ev.run_id] = t
+            elif isinstance(ev, RunStop):
+                self.stop[ev.run_id] = t
+
+        def on_result(sample) -> None:
+            t = time.monotonic()
+            s = rdec.decode(sample.payload.to_bytes())
+            self.result[s.run_id] = t
+            self.metrics[s.run_id] = s.metrics
+
+        self.subs = [
+            self.session.declare_subscriber(KEYS.run_events("*"), zenoh.handlers.Callback(on_event, lambda: None)),
+            self.session.declare_subscriber(KEYS.run_result("*"), zenoh.handlers.Callback(on_result, lambda: None)),
+        ]
+
+    def query(self, key: str, typ, payload: bytes | None = None):
+        replies = [r.ok.payload.to_bytes() for r in self.session.get(key, payload=payload, timeout=10) if r.ok]
+        return msgspec.msgpack.decode(replies[0], type=typ)
+
+    def worker_alive(self) -> bool:
+        return any(r.ok is not None for r in self.session.liveliness().get(KEYS.worker_alive("bench"), timeout=2))
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+        self.session.close()
+
+
+async def main(runs: int, time_scale: float) -> int:
+    tmp = Path(tempfile.mkdtemp(prefix="axiscal-bench-"))
+    port = free_port()
+    cfg = default_config()
+    cfg = msgspec.structs.replace(
+        cfg, data_dir=str(tmp / "var"), time_scale=time_scale, axes={"X": SimAxisConfig(home_on_start=False)},
+        zenoh=msgspec.structs.replace(cfg.zenoh, listen=[f"tcp/127.0.0.1:{port}"], connect=[]))
+    daemon = Daemon(cfg)
+    await daemon.start()
+    log = open(tmp / "worker.log", "wb")
+    worker = subprocess.Popen(
+        [sys.executable, "-c", "from axiscal.clients.cli import main; main()", "worker", "--connect",
+         f"tcp/127.0.0.1:{port}", "--listen", "tcp/127.0.0.1:0", "--data-dir", cfg.data_dir, "--id", "bench",
+         "--log-level", "warning"], stdout=subprocess.DEVNULL, stderr=log)
+    probe = Probe(f"tcp/127.0.0.1:{port}")
+    rows = []
+    try:
+        deadline = time.monotonic() + 60
+        while not await asyncio.to_thread(probe.worker_alive):
+            if time.monotonic() > deadline or worker.poll() is not None:
+                print("worker did not come up; see", tmp / "worker.log")
+                return 1
+            await asyncio.sleep(0.2)
+        for i in range(runs):
+            req = JobRequest(job=IsoTestJob(program=seed_program()), client="bench")
+            acc = await asyncio.to_thread(probe.query, KEYS.jobs_submit(), SubmitReply, encode(req))
+            assert isinstance(acc, Accepted), acc
+            while True:
+                info = await asyncio.to_thread(probe.query, KEYS.job(acc.job_id), JobInfo)
+                if info.state not in ("queued", "running", "paused"):
+                    break
+                await asyncio.sleep(0.05)
+            run_id = info.run_id
+            deadline = time.monotonic() + 60
+            while run_id not in probe.result:
+                if time.monotonic() > deadline:
+                    print(f"no result for {run_id}; see", tmp / "worker.log")
+                    return 1
+                await asyncio.sleep(0.01)
+            last, stop, res = probe.last_point[run_id], probe.stop[run_id], probe.result[run_id]
+            rows.append((run_id, stop - last, res - stop, res - last, probe.metrics[run_id]["E"]))
+    finally:
+        probe.close()
+        worker.send_signal(signal.SIGTERM)
+        try:
+            worker.wait(30)
+        except subprocess.TimeoutExpired:
+            worker.kill()
+        await daemon.stop()
+
+    print(f"seed program 10 × 5 pendulum, time scale {time_scale:g}, worker as a separate process, {os.cpu_count()} cores")
+    print(f"{'run':<28}{'last point→stop s':>19}{'stop→result s':>15}{'last point→PDF s':>18}{'E µm':>8}")
+    for run_id, a, b, c, e in rows:
+        print(f"{run_id:<28}{a:>19.3f}{b:>15.3f}{c:>18.3f}{e:>8.2f}")
+    total = [r[3] for r in rows]
+    print(f"last point → PDF published: min {min(total):.3f} s, median {statistics.median(total):.3f} s, "
+          f"max {max(total):.3f} s (target < 3 s)")
+    return 0 if max(total) < 3.0 else 1
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--time-scale", type=float, default=2000.0)
+    a = ap.parse_args()
+    import faulthandler
+
+    faulthandler.dump_traceback_later(120 + 40 * a.runs, exit=True)  # never hang silently
+    sys.exit(asyncio.run(main(a.runs, a.time_scale)))
