@@ -86,6 +86,7 @@ class Daemon:
         self.telemetry: Telemetry | None = None
         self.facts: CellFacts | None = None
         self._log_handler: BusLogHandler | None = None
+        self._log_level = logging.NOTSET
         self._stopped = asyncio.Event()
         self._points_cache: dict[str, int] = {}
 
@@ -128,7 +129,11 @@ class Daemon:
         self.bus.queryable(k.run_samples("*"), self._on_samples)
 
         self._log_handler = BusLogHandler(self.bus, k, self.clock)
-        logging.getLogger("axiscal").addHandler(self._log_handler)
+        root = logging.getLogger("axiscal")
+        root.addHandler(self._log_handler)
+        self._log_level = root.level
+        if root.getEffectiveLevel() > logging.INFO:  # the bus gets info records whatever stderr shows
+            root.setLevel(logging.INFO)
         self.telemetry = Telemetry(self.bus, k, self.clock, self.cell.motion, self.cell.interferometer)
         self.telemetry.start()
         self.bus.token(k.daemon_alive())
@@ -185,6 +190,7 @@ class Daemon:
             await self.telemetry.stop()
         if self._log_handler is not None:
             logging.getLogger("axiscal").removeHandler(self._log_handler)
+            logging.getLogger("axiscal").setLevel(self._log_level)
         if self.bus is not None:
             await self.bus.close()
         if self.cell is not None:

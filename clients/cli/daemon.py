@@ -58,7 +58,11 @@ def daemon(config_path, listen, connect, data_dir, time_scale, cell, log_level) 
         Keys(cfg.cell, cfg.prefix)
     except ValueError as exc:
         _fail(str(exc))
-    logging.basicConfig(level=getattr(logging, log_level.upper()), format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setLevel(getattr(logging, log_level.upper()))  # stderr shows this; the bus still gets info records
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    logging.getLogger().addHandler(handler)
+    logging.getLogger().setLevel(min(logging.INFO, handler.level))
     logging.getLogger("zenoh").setLevel(logging.WARNING)
     code = asyncio.run(_serve(cfg))
     sys.exit(code)

@@ -12,6 +12,7 @@ from axiscal.schemas import (
     Accepted,
     IsoTestJob,
     JobRequest,
+    MoveJob,
     PointCaptured,
     Progress,
     Rejected,
@@ -181,3 +182,42 @@ async def test_rejected_and_malformed_requests(cell):
     assert not ax.enabled()
     ok = await client.submit(IsoTestJob(program=short_program()))
     assert isinstance(ok, Accepted)
+
+
+async def test_telemetry_and_log_records_flow_continuously(cell):
+    import zenoh
+
+    from axiscal.schemas import AxisState, EnvReading, LogRecord, SampleBatch
+
+    daemon, sim, client = cell
+    got: dict[str, list] = {"state": [], "env": [], "samples": [], "log": []}
+    loop = asyncio.get_running_loop()
+    types = {"state": AxisState, "env": EnvReading, "samples": SampleBatch, "log": LogRecord}
+
+    def collect(name):
+        dec = msgspec.msgpack.Decoder(types[name])
+        return zenoh.handlers.Callback(lambda s: loop.call_soon_threadsafe(got[name].append, dec.decode(s.payload.to_bytes())), lambda: None)
+
+    k = client.keys
+    subs = [
+        client.session.declare_subscriber(k.axis_state("*"), collect("state")),
+        client.session.declare_subscriber(k.ifm_env(), collect("env")),
+        client.session.declare_subscriber(k.ifm_samples(), collect("samples")),
+        client.session.declare_subscriber(k.log(), collect("log")),
+    ]
+    try:
+        await asyncio.sleep(0.2)
+        reply = await client.submit(MoveJob(axis="X", position_mm=30.0))
+        await client.wait_job(reply.job_id, ("done",))
+        await asyncio.sleep(1.3)
+        assert len(got["state"]) >= 15  # ~20 Hz
+        assert got["state"][-1].axis == "X" and abs(got["state"][-1].position_mm - 30.0) < 0.01
+        assert any(s.moving for s in got["state"]) or got["state"][0].position_mm != got["state"][-1].position_mm
+        assert got["env"] and got["env"][-1].pressure_pa > 0
+        assert got["samples"] and all(len(b.t) == len(b.ch2_mm) == len(b.status) > 0 for b in got["samples"])
+        assert [b.seq for b in got["samples"]] == sorted(b.seq for b in got["samples"])
+        accepted = [r for r in got["log"] if reply.job_id in r.message]
+        assert accepted and accepted[0].level == "info" and accepted[0].job_id == reply.job_id
+    finally:
+        for s in subs:
+            s.undeclare()
