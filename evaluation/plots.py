@@ -24,7 +24,6 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import Analysis
-from .report.format import um
 
 PLOT_KINDS = ("bidirectional", "directional", "runs", "angles", "environment")
 PLOT_FILES = {kind: f"plot-{kind}.png" for kind in PLOT_KINDS}
@@ -78,6 +77,13 @@ def save_png(fig, path: str | os.PathLike[str]) -> Path:
         fig.savefig(fh, format="png", dpi=DPI, metadata={"Software": None})
     os.replace(tmp, path)
     return path
+
+
+def um(x) -> str:
+    """The certificate's µm format (imported late: the report package imports this module)."""
+    from .report.format import um as fmt
+
+    return fmt(x)
 
 
 def _metrics_text(a: Analysis) -> str:
@@ -190,10 +196,12 @@ def plot_angles(a: Analysis):
             continue
         color, marker = styles[name]
         ax.plot(x, mean, color=color, marker=marker, markersize=3.5, linewidth=1.4, label=f"{name} (mean)")
-        for d, ls in (("up", ":"), ("down", "-.")):
-            v = ang.positions.get(f"{name}_{d}_urad")
-            if v is not None and a.iso.bidirectional:
-                ax.plot(x, v, color=color, linestyle=ls, linewidth=0.8, alpha=0.8, label=f"{name} ${_ARROW[d]}$")
+        if a.iso.bidirectional:
+            for d, mk in (("up", "^"), ("down", "v")):
+                v = ang.positions.get(f"{name}_{d}_urad")
+                if v is not None:
+                    ax.plot(x, v, color=color, linestyle="none", marker=mk, markersize=4.5, markerfacecolor="none",
+                            markeredgewidth=0.8, label=f"{name} ${_ARROW[d]}$")
         drawn = True
     if not drawn:
         return None
@@ -216,7 +224,7 @@ def plot_environment(env: Mapping[str, np.ndarray] | None, t0: float | None = No
     start = float(t0) if t0 is not None else float(t[0])
     minutes = (t - start) / 60.0
     fig = _figure()
-    ax = fig.add_axes((0.105, 0.14, 0.76, 0.72))
+    ax = fig.add_axes((0.105, 0.14, 0.72, 0.72))
     lines = []
     for col, label, color in (("air_temp_c", "air temperature", "#1f77b4"),
                               ("material_temp_c", "material temperature", "#2ca02c")):

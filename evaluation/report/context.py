@@ -200,7 +200,14 @@ def certificate_context(a: Analysis, *, run_id: str, start: Mapping[str, Any], s
             if key in a.angles.metrics:
                 angle_rows.append((label, f"{f.num(a.angles.metrics[key], 1)} µrad"))
 
-    plot_list = [{"kind": k, "file": plots[k], "caption": PLOT_CAPTIONS[k]} for k in plots_requested if k in plots]
+    captions = dict(PLOT_CAPTIONS)
+    if not bidir:
+        word = {"up": "forward ↑", "down": "backward ↓"}[iso.directions[0]]
+        captions["bidirectional"] = S(f"Unidirectional ({word}) accuracy and repeatability: mean deviations "
+                                      f"x̄<sub>i</sub> with the x̄ ± 2s band")
+        captions["directional"] = f"Unidirectional ({word}) runs: every run, the mean and its x̄ ± 2s band"
+        captions["runs"] = f"Individual runs (colour: run; {word})"
+    plot_list = [{"kind": k, "file": plots[k], "caption": captions[k]} for k in plots_requested if k in plots]
     missing = [k for k in plots_requested if k not in plots]
 
     return {

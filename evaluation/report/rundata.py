@@ -121,7 +121,7 @@ def load_run(run_dir: str | os.PathLike[str]) -> RunData:
         start=start,
         stop=meta["stop"],
         points=points,
-        env=read_env(d / ENV_FILE),
+        env=read_env(d / ENV_FILE) or env_from_points(points),
         input_sha256=sha256_file(path),
     )
 
@@ -140,6 +140,20 @@ def read_env(path: Path) -> dict[str, np.ndarray] | None:
         if name in table.column_names:
             out[name] = np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=np.float64)
     return out
+
+
+def env_from_points(points: Points) -> dict[str, np.ndarray] | None:
+    """The readings taken with each point, when a store has no env.parquet (a points table
+    from elsewhere): ``time`` is the table's ``time_s``."""
+    t = points.column("time_s")
+    if t is None:
+        return None
+    out = {"time": t}
+    for name in ("air_temp_c", "material_temp_c", "pressure_pa", "humidity_pct", "wavelength_nm"):
+        v = points.column(name)
+        if v is not None:
+            out[name] = v
+    return out if len(out) > 1 else None
 
 
 def analysis_options(start: dict[str, Any]) -> AnalysisOptions:
