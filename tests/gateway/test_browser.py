@@ -1,0 +1,125 @@
+"""The web viewer in a real headless Chromium, two pages at once, during a simulated run.
+
+Screenshots of the live view and of the result view go to the test's temp dir (and to
+``$AXISCAL_SCREENSHOTS`` when set) so a person can look at them.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import shutil
+import tomllib
+
+import pytest
+
+from cdp import Chromium, find_chromium
+from conftest import EXAMPLES, Gateway, SimCell, auth
+from gateway_support import OPERATOR, VIEWER
+
+CHROMIUM = find_chromium()
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on this machine (Debian: apt-get install chromium)")
+
+TIME_SCALE = 150.0  # the seed's program (~15 simulated minutes) takes a few seconds: long enough to watch
+
+
+def _keep(path) -> None:
+    out = os.environ.get("AXISCAL_SCREENSHOTS")
+    if out:
+        os.makedirs(out, exist_ok=True)
+        shutil.copy(path, out)
+
+
+async def test_viewer_live_and_result_views(tmp_path, port):
+    seed_job = tomllib.loads((EXAMPLES / "seed-pendulum-10x5.toml").read_text())
+    async with SimCell(tmp_path, port, time_scale=TIME_SCALE, worker=True) as cell, Gateway(cell.endpoint) as g, \
+            Chromium(CHROMIUM, tmp_path) as browser:
+        await g.wait_connected()
+        operator = await browser.new_page(1400, 1100)
+        watcher = await browser.new_page(1400, 1100)  # a second person watching, with a viewer token
+        await operator.goto(f"{g.url}/#token={OPERATOR}")
+        await watcher.goto(f"{g.url}/#token={VIEWER}")
+        for page, role in ((operator, "operator"), (watcher, "viewer")):
+            await page.wait_for("document.body.classList.contains('signed-in')", 20, f"{role} signed in")
+            assert await page.evaluate("document.getElementById('whoami-role').textContent") == role
+            # the token left the address bar and lives in localStorage
+            assert "token" not in await page.evaluate("location.href")
+            await page.wait_for("document.getElementById('stream-status').textContent === 'live'", 20, "event stream open")
+            await page.wait_for("Number(document.getElementById('axis-pos').dataset.updates) > 3", 20, "axis position updates")
+        assert await operator.evaluate("getComputedStyle(document.querySelector('.controls')).display") == "flex"
+        assert await watcher.evaluate("getComputedStyle(document.querySelector('.controls')).display") == "none"
+
+        async with g.http.post("/api/jobs", json=seed_job, headers=auth(OPERATOR)) as r:
+            assert r.status == 202, await r.text()
+            job_id = (await r.json())["job_id"]
+
+        # live: the run shows up with its ids and progress; the position read-out moves
+        await operator.wait_for(f"document.getElementById('job-id').textContent === '{job_id}'", 20, "the run's job id")
+        seen = set()
+        for _ in range(200):
+            seen.add(await operator.evaluate("document.getElementById('axis-pos').textContent"))
+            done = await operator.evaluate("parseInt(document.getElementById('progress-text').textContent)")
+            if len(seen) >= 4 and done >= 25:
+                break
+            await asyncio.sleep(0.05)
+        assert len(seen) >= 4, f"the axis position did not move in the page: {seen}"
+        assert done >= 25, f"progress stuck at {done}"
+        for page in (operator, watcher):
+            assert await page.evaluate("document.querySelectorAll('#live-plot circle').length") >= 10
+            assert await page.evaluate("document.getElementById('ifm-value').textContent") != "—"
+            assert "°C" in await page.evaluate("document.getElementById('env-table').textContent")
+            assert await page.evaluate("document.getElementById('log-list').children.length") >= 1
+        live_png = await operator.screenshot(tmp_path / "viewer-live.png")
+        _keep(live_png)
+
+        # result: the metrics table of this run, as the API reports them
+        run_id = await operator.evaluate("document.getElementById('run-id').textContent")
+        for page in (operator, watcher):
+            await page.wait_for(f"document.getElementById('result').dataset.run === '{run_id}' && "
+                                "document.getElementById('result').classList.contains('ready')", 120, "the result view")
+        async with g.http.get(f"/api/runs/{run_id}/results", headers=auth(VIEWER)) as r:
+            summary = await r.json()
+        cells = await operator.evaluate("Array.from(document.querySelectorAll('#metrics-table tbody tr')).map(tr => "
+                                        "Array.from(tr.children).map(c => c.textContent))")
+        table = {row[0]: row[1:] for row in cells}
+        m = summary["metrics"]
+        assert table["Positioning accuracy A (A)"] == [f"{m['A_up']:.2f}", f"{m['A_down']:.2f}", f"{m['A']:.2f}"]
+        assert table["Systematic positioning error E (E)"][2] == f"{m['E']:.2f}"
+        assert table["Reversal value B (B)"][2] == f"{m['B']:.2f}"
+
+        # the plot: 5 runs × 2 directions; run 3 toggled off and on again
+        curves = "document.querySelectorAll('#result-plot g.curve').length"
+        assert await operator.evaluate(curves) == 10
+        assert await operator.evaluate("document.querySelectorAll('#result-plot polygon.band').length") == 2
+        toggle_run3 = "document.querySelector('#plot-toggles input[data-run=\"3\"]').click()"
+        await operator.evaluate(toggle_run3)
+        assert await operator.evaluate(curves) == 8
+        assert await operator.evaluate("document.querySelectorAll('#result-plot g.curve[data-run=\"3\"]').length") == 0
+        await operator.evaluate("document.querySelector('#plot-toggles label.toggle-dir.down input').click()")
+        assert await operator.evaluate(curves) == 4
+        await operator.evaluate(toggle_run3)
+        await operator.evaluate("document.querySelector('#plot-toggles label.toggle-dir.down input').click()")
+        assert await operator.evaluate(curves) == 10
+        # pitch from the triple beam, per run and direction (no ISO bands for angles)
+        await operator.evaluate("(() => { const s = document.getElementById('plot-quantity'); s.value = 'pitch_urad';"
+                                " s.dispatchEvent(new Event('change')); })()")
+        assert await operator.evaluate(curves) == 10
+        assert await operator.evaluate("document.querySelectorAll('#result-plot polygon.band').length") == 0
+        assert "pitch" in await operator.evaluate("document.querySelector('#result-plot text.label:last-of-type').textContent")
+        await operator.evaluate("(() => { const s = document.getElementById('plot-quantity'); s.value = 'deviation_um';"
+                                " s.dispatchEvent(new Event('change')); })()")
+        assert await operator.evaluate("document.querySelectorAll('#result-plot polygon.band').length") == 2
+
+        # the PDF link works with the session cookie alone (no header: it is a plain link)
+        pdf = await operator.evaluate("(async () => { const a = document.getElementById('pdf-link');"
+                                      " const r = await fetch(a.href, {credentials: 'same-origin'});"
+                                      " const b = new Uint8Array(await r.arrayBuffer());"
+                                      " return {hidden: a.hidden, status: r.status, type: r.headers.get('Content-Type'),"
+                                      " head: String.fromCharCode(...b.slice(0, 5))}; })()")
+        assert pdf == {"hidden": False, "status": 200, "type": "application/pdf", "head": "%PDF-"}
+
+        await operator.evaluate("document.getElementById('result').scrollIntoView()")
+        result_png = await operator.screenshot(tmp_path / "viewer-result.png")
+        _keep(result_png)
+        assert not operator.exceptions and not watcher.exceptions, operator.exceptions + watcher.exceptions
+
