@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 
@@ -31,3 +32,13 @@ def daemon_process(tmp_path, port):
     yield make
     for p in procs:
         p.kill()
+
+
+@pytest.fixture(autouse=True)
+def _collect_garbage():
+    """Run finalizers (Zenoh handles, closed loops' leftovers) here rather than at a random later
+    moment: CPython 3.11.7 can raise 'AST constructor recursion depth mismatch' when a GC-run
+    finalizer fires in the middle of ast.parse (gh-106905), e.g. when pytest rewrites a module
+    it imports late."""
+    yield
+    gc.collect()
