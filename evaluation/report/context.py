@@ -35,7 +35,7 @@ ISO_ROWS = (
 )
 
 VDI_ROWS = (
-    ("P", "P", S("Position uncertainty (P<sub>a</sub> + P<sub>s</sub>)")),
+    ("P", "P", "Position uncertainty (see note)"),
     ("Pa", S("P<sub>a</sub>"), S("Position deviation (span of x̄<sub>j</sub>)")),
     ("Ps", S("P<sub>s</sub>"), S("Maximum position scatter (max P<sub>s,j</sub>)")),
     ("Ps_mean", S("P̄<sub>s</sub>"), S("Mean position scatter (mean P<sub>s,j</sub>)")),
@@ -226,7 +226,8 @@ def certificate_context(a: Analysis, *, run_id: str, start: Mapping[str, Any], s
         "vdi_rows": vdi_rows,
         "vdi_note": S("s̄<sub>j</sub> = (s<sub>j</sub>↑ + s<sub>j</sub>↓) / 2, the arithmetic mean of the two "
                       "directional standard deviations; P<sub>s,j</sub> = 6 s̄<sub>j</sub> + |U<sub>j</sub>|; "
-                      "U<sub>j</sub> = x̄<sub>j</sub>↑ − x̄<sub>j</sub>↓") if bidir else
+                      "U<sub>j</sub> = x̄<sub>j</sub>↑ − x̄<sub>j</sub>↓; "
+                      "P = max(x̄<sub>j</sub> + P<sub>s,j</sub>/2) − min(x̄<sub>j</sub> − P<sub>s,j</sub>/2)") if bidir else
                     S("unidirectional test: s̄<sub>j</sub> = s<sub>j</sub>, P<sub>s,j</sub> = 6 s<sub>j</sub>, "
                       "no reversal span"),
         "pos_head": pos_head,
