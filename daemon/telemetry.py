@@ -26,7 +26,8 @@ AXIS_PERIOD_S = 0.05
 ENV_PERIOD_S = 1.0
 RECONNECT_S = 2.0
 CALL_TIMEOUT_S = 2.0
-SAMPLES_PERIOD_S = 0.05  # at a time scale > 1: one freshly read batch per real 50 ms
+SAMPLES_PERIOD_S = 0.05  # at a time scale > 1: one small fresh batch per real 50 ms …
+FAST_BATCH = 4  # … of a few samples, so the preview never holds up a capture's own reads
 
 
 class _Trouble:
@@ -143,13 +144,14 @@ class Telemetry:
             await asyncio.sleep(max(0.0, ENV_PERIOD_S - (time.monotonic() - t0)))
 
     async def _samples(self) -> None:
-        """Real time: the instrument's own stream. Faster than real time: a fresh batch every
-        50 ms (a contiguous stream would be millions of samples per second, or fall behind)."""
+        """Real time: the instrument's own stream. Faster than real time: a few fresh samples
+        every 50 ms — a preview (a contiguous stream would be millions of samples per second,
+        or fall behind), small so the capture's reads of the same instrument are not delayed."""
         pub = self.bus.publisher(self.keys.ifm_samples())
         trouble = _Trouble("interferometer samples")
         scale = float(getattr(self.clock, "scale", 1.0))
         fast = not math.isfinite(scale) or scale > 1.0
-        batch = int(getattr(self.ifm, "batch_size", getattr(self.ifm, "batch", 100)) or 100)
+        batch = FAST_BATCH
         while True:
             try:
                 if fast:
