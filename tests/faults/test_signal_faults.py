@@ -1,0 +1,121 @@
+"""Interferometer faults mid-capture, on the simulator and on the attocube emulator.
+
+Short beam interruption: the capture is retried and the run goes on (no pause). Long
+interruption: the run pauses, resumes by itself when the signal is back, re-approaches
+the target from its planned side and captures; a client's resume works as well. A
+sensor spike is not flagged by the instrument: the run finishes and the spike is on
+record in the point's statistics and raw samples.
+
+Capture readings are counted from 1; with 5 readings per point, reading ``5*seq + 2``
+is the second reading of point ``seq``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from axiscal.daemon.sequencer.plan import build_plan, captures, resolve_targets
+from axiscal.schemas import Paused, Resumed
+from fault_harness import FaultCell, short_program
+
+READS = 5  # readings per point in short_program()
+
+
+def mid_capture(seq: int) -> int:
+    return READS * seq + 2
+
+
+async def _finished_ok(fc: FaultCell, info, stop, program) -> list:
+    assert info.state == "done", info
+    assert stop.status == "ok" and stop.reason == ""
+    points = await fc.assert_no_point_lost(info.run_id)
+    plan = captures(build_plan(program, resolve_targets(program)))
+    assert [(p.target_index, p.run, p.direction) for p in points] == [(m.target_index, m.run, m.direction) for m in plan]
+    await fc.backend.wait_still()
+    assert math.isclose(fc.backend.position(), plan[-1].position_mm, abs_tol=1e-6)
+    return points
+
+
+async def test_short_beam_interruption_is_retried(backend_kind, tmp_path, port):
+    async with FaultCell(backend_kind, tmp_path, port) as fc:
+        program = short_program()
+        fc.backend.at_capture_read(mid_capture(3), lambda: fc.backend.beam_loss(1.0))
+        info, _, stop = await fc.run_job(program)
+        points = await _finished_ok(fc, info, stop, program)
+        assert not fc.recorder.of(Paused), "a short interruption must not pause the run"
+        windows = (await fc.client.sample_windows(info.run_id)).windows
+        attempts = {(w.seq, w.attempt) for w in windows}
+        assert (3, 1) in attempts, "the interrupted capture was not retried"
+        assert all(seq == 3 for seq, a in attempts if a > 0), attempts
+        bad = [w for w in windows if w.seq == 3 and w.attempt == 0][0]
+        assert any(s != 0 for s in bad.status), "the broken window is journalled with its bad status"
+        final = max((w for w in windows if w.seq == 3), key=lambda w: w.attempt)
+        assert all(s == 0 for s in final.status)
+        assert all(math.isfinite(c.mean_mm) for c in points[3].channels)
+        await fc.assert_still_serving()
+
+
+async def test_long_beam_interruption_pauses_then_resumes_from_the_planned_side(backend_kind, tmp_path, port):
+    async with FaultCell(backend_kind, tmp_path, port) as fc:
+        program = short_program()
+        seq = 4  # run 1, down at 50 mm: the re-approach must come from above
+        fc.backend.at_capture_read(mid_capture(seq), lambda: fc.backend.beam_loss(8.0))
+        info, _, stop = await fc.run_job(program)
+        points = await _finished_ok(fc, info, stop, program)
+        (paused,) = fc.recorder.of(Paused, info.run_id)
+        (resumed,) = fc.recorder.of(Resumed, info.run_id)
+        assert "beam" in paused.reason and "signal" in resumed.reason.lower()
+        p = points[seq]
+        assert p.direction == "down" and p.target_mm == 50.0
+        assert paused.time < p.t_move_start
+        after = [m for m in fc.backend.accepted_moves if paused.time <= m.t <= p.t_capture]
+        assert [m.target for m in after][-1] == 50.0
+        assert len(after) >= 2 and after[-2].target > 50.0, f"re-approach not from above: {[m.target for m in after]}"
+        # physically a down approach: it reads like the other run's down capture, not like an up one
+        same_down = [q for q in points if q.target_mm == 50.0 and q.direction == "down" and q.seq != seq]
+        ups = [q for q in points if q.target_mm == 50.0 and q.direction == "up"]
+        assert abs(p.deviation_um - same_down[0].deviation_um) < 2.5
+        assert all(abs(p.deviation_um - u.deviation_um) > 4.0 for u in ups)
+        await fc.assert_still_serving()
+
+
+async def test_beam_out_until_a_client_resumes(backend_kind, tmp_path, port):
+    """The beam stays out (no signal to wait for): paused until a client says resume."""
+    async with FaultCell(backend_kind, tmp_path, port) as fc:
+        from axiscal.schemas import IsoTestJob
+
+        program = short_program()
+        fc.backend.at_capture_read(mid_capture(2), lambda: fc.backend.beam_loss(1e6))
+        job_id = await fc.client.submit(IsoTestJob(program=program))
+        await fc.recorder.wait(lambda: bool(fc.recorder.of(Paused)), timeout=30, what="the pause")
+        info = await fc.client.job(job_id)
+        assert info.state == "paused"
+        await fc.backend.wait_still()
+        standing = fc.backend.position()
+        moves = len(fc.backend.accepted_moves)
+        assert standing == 80.0
+        fc.backend.ifm.clear_faults()  # the operator clears the beam path, then resumes
+        await fc.client.resume(job_id)
+        info = await fc.client.wait(job_id, timeout_s=30)
+        stop = await fc.recorder.wait_stop(info.run_id)
+        await _finished_ok(fc, info, stop, program)
+        (resumed,) = fc.recorder.of(Resumed)
+        assert "client" in resumed.reason or "signal" in resumed.reason.lower()
+        assert len(fc.backend.accepted_moves) > moves
+
+
+async def test_sensor_spike_is_on_record(backend_kind, tmp_path, port):
+    async with FaultCell(backend_kind, tmp_path, port) as fc:
+        program = short_program()
+        fc.backend.at_capture_read(mid_capture(3), lambda: fc.backend.spike(0.005, 0.1))
+        info, _, stop = await fc.run_job(program)
+        points = await _finished_ok(fc, info, stop, program)
+        assert not fc.recorder.of(Paused)
+        spiked = points[3].channels[1]
+        assert (spiked.max_mm - spiked.min_mm) * 1000 > 4.0, spiked
+        assert spiked.std_um > 1.0
+        quiet = [p.channels[1].std_um for p in points if p.seq != 3]
+        assert max(quiet) < 0.5, quiet
+        windows = (await fc.client.sample_windows(info.run_id)).windows
+        assert all(w.attempt == 0 for w in windows), "a spike is not a signal loss: no retry"
+        await fc.assert_still_serving()
