@@ -138,7 +138,7 @@ class Daemon:
         self.telemetry.start()
         self.bus.token(k.daemon_alive())
         self.queue.start()
-        self._home_on_start()
+        await self._home_on_start()
         log.info("daemon for cell %s up: %s (data in %s)", self.config.cell, ", ".join(self.config.zenoh.listen) or "no listener", self.data_dir)
 
     async def _connect_devices(self) -> None:
@@ -150,24 +150,30 @@ class Daemon:
             except (DriverError, OSError, asyncio.TimeoutError) as exc:
                 log.error("%s: cannot connect (%s); will retry", what, exc or type(exc).__name__)
 
-    async def _refresh_limits(self) -> None:
+    async def _refresh_limits(self, only: str | None = None, timeout: float = CONNECT_TIMEOUT_S) -> None:
         assert self.cell is not None and self.facts is not None
         for name, drv in self.cell.motion.items():
+            if only is not None and name != only:
+                continue
             try:
-                lo, hi = await asyncio.wait_for(drv.soft_limits(), CONNECT_TIMEOUT_S)
+                lo, hi = await asyncio.wait_for(drv.soft_limits(), timeout)
                 self.facts.soft_limits[name] = (float(lo), float(hi))
             except (DriverError, OSError, asyncio.TimeoutError) as exc:
                 log.warning("axis %s: cannot read the soft limits (%s)", name, exc or type(exc).__name__)
 
-    def _home_on_start(self) -> None:
-        assert self.queue is not None
+    async def _home_on_start(self) -> None:
+        """Queue a home job for each axis configured ``home_on_start`` that is not homed."""
+        assert self.queue is not None and self.cell is not None
         from axiscal.schemas import JobRequest
 
         for name, ax in self.config.axes.items():
-            if not getattr(ax, "home_on_start", False):
+            if not getattr(ax, "home_on_start", False) or name not in self.cell.motion:
                 continue
-            state = self.telemetry.last_state.get(name) if self.telemetry else None
-            if state is not None and state.homed:
+            try:
+                snap = await asyncio.wait_for(self.cell.motion[name].state(), CONNECT_TIMEOUT_S)
+            except (DriverError, OSError, asyncio.TimeoutError):
+                continue  # not connected: the first test homes it anyway
+            if snap.homed:
                 continue
             busy = any(r.info.state in ("queued", "running", "paused") and job_axis(r.request) == name for r in self.queue.jobs.values())
             if not busy:
@@ -225,6 +231,9 @@ class Daemon:
         decoded = decode_request(payload)
         if isinstance(decoded, list):
             return Rejected(errors=decoded)
+        axis = job_axis(decoded)
+        if axis in self.facts.axes and axis not in self.facts.soft_limits:
+            await self._refresh_limits(axis, timeout=1.0)  # the controller was not there at startup: try now
         errs = check_request(decoded, self.facts)
         if errs:
             log.info("rejected a %s from %r: %s", type(decoded.job).__name__, decoded.client, "; ".join(f"{e.field}: {e.reason}" for e in errs))
@@ -382,6 +391,8 @@ class Daemon:
             self.telemetry.env_listeners.remove(listener)
             self.active_runs.pop(run_id, None)
         self.last_timing = runner.timing
+        if runner.limits is not None and self.facts is not None:
+            self.facts.soft_limits[axis] = runner.limits  # as the controller has them now
         return _RUN_TO_JOB[stop.status], stop.reason
 
 

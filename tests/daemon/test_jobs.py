@@ -151,3 +151,35 @@ async def test_queue_survives_a_restart_and_interrupted_jobs_wait_for_resume(tmp
     gate2.finish(running)
     await _settle()
     assert q2.get(running).state == "done"
+
+
+async def test_home_on_start_queues_a_home_job_only_for_an_unhomed_axis(tmp_path, port):
+    import msgspec
+
+    from axiscal.daemon.config import SimAxisConfig
+    from axiscal.daemon.drivers.factory import build_cell
+    from axiscal.daemon.service import Daemon
+    from daemon_helpers import Client, cell_config
+
+    cfg = cell_config(tmp_path / "var", port)
+    cfg = msgspec.structs.replace(cfg, axes={"X": SimAxisConfig(home_on_start=True)})
+    sim = build_cell(cfg)
+    daemon = Daemon(cfg, cell=sim)
+    await daemon.start()
+    client = Client(cfg.zenoh.listen[0])
+    try:
+        await client.wait_alive()
+        (job,) = (await client.jobs()).jobs
+        assert isinstance(job.job, HomeJob) and job.client == "daemon:home-on-start"
+        await client.wait_job(job.job_id, ("done",))
+        assert sim.sim_axes["X"].homed
+    finally:
+        client.close()
+        await daemon.stop()
+    # a second daemon on the same (now homed) axis queues nothing
+    daemon = Daemon(cfg, cell=sim)
+    await daemon.start()
+    try:
+        assert [j.job_id for j in daemon.queue.listing().jobs] == [job.job_id]
+    finally:
+        await daemon.stop()
