@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import logging
 
+import msgspec
 from aiohttp import web
 from axiscal.clients import (
     BadReply,
@@ -31,15 +32,20 @@ def error_body(errors: list[FieldError]) -> dict:
     return {"errors": [{"field": e.field, "reason": e.reason} for e in errors]}
 
 
+def json_response(body: dict, status: int) -> web.Response:
+    """Compact JSON like every other reply (no spaces: simple clients match it with a regex)."""
+    return web.Response(body=msgspec.json.encode(body), status=status, content_type="application/json")
+
+
 def http_error(status: int, field: str, reason: str) -> web.Response:
-    return web.json_response(error_body([FieldError(field=field, reason=reason)]), status=status)
+    return json_response(error_body([FieldError(field=field, reason=reason)]), status)
 
 
 def client_error_response(exc: ClientError) -> web.Response:
     """The HTTP answer to a client-library error (with the daemon's reasons when it gave any)."""
     if isinstance(exc, JobRejected):
         errors = exc.errors or [FieldError(field="$", reason=str(exc))]
-        return web.json_response(error_body(errors), status=422)
+        return json_response(error_body(errors), 422)
     if isinstance(exc, JobFileError):
         return http_error(422, "$", str(exc))
     if isinstance(exc, NotFound):
@@ -47,13 +53,10 @@ def client_error_response(exc: ClientError) -> web.Response:
         # the daemon names the field; keep its reason but make sure the message says what is missing
         if len(errors) == 1 and not errors[0].reason:
             errors = [FieldError(field=errors[0].field, reason=str(exc))]
-        return web.json_response(error_body(errors), status=404)
+        return json_response(error_body(errors), 404)
     if isinstance(exc, ControlRefused):
         r = exc.reply
-        return web.json_response(
-            {**error_body([FieldError(field="state", reason=r.reason or f"the job is {r.state}")]), "state": r.state},
-            status=409,
-        )
+        return json_response({**error_body([FieldError(field="state", reason=r.reason or f"the job is {r.state}")]), "state": r.state}, 409)
     if isinstance(exc, (NoDaemon, NoWorker)):
         return http_error(503, "cell", str(exc))
     if isinstance(exc, ClientTimeout):
@@ -83,7 +86,7 @@ async def json_errors(request: web.Request, handler) -> web.StreamResponse:
             reason = f"no route {request.method} {request.path} (see /api/openapi.json)"
         elif exc.status == 405:
             reason = f"{request.method} is not allowed on {request.path}"
-        resp = web.json_response(error_body([FieldError(field=_STATUS_FIELDS.get(exc.status, "$"), reason=reason)]), status=exc.status)
+        resp = json_response(error_body([FieldError(field=_STATUS_FIELDS.get(exc.status, "$"), reason=reason)]), exc.status)
         for h in ("Allow", "WWW-Authenticate"):
             if h in exc.headers:
                 resp.headers[h] = exc.headers[h]

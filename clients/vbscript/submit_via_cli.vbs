@@ -1,0 +1,95 @@
+' submit_via_cli.vbs - run a calibration job from a VBScript MMI through the axiscal command line.
+'
+'   cscript //nologo submit_via_cli.vbs [/axiscal:C:\axiscal\.venv\Scripts\axiscal.exe]
+'                                       [/connect:tcp/127.0.0.1:7447] [/job:job.json]
+'
+' Runs `axiscal submit JOB --wait --json --connect ENDPOINT` with WScript.Shell.Exec, reads
+' its stdout (one JSON object: the run's result summary) and its exit status:
+'   0 the run finished ok        1 it failed / was cancelled / interrupted
+'   2 the job was rejected (the reasons are in the log)   3 no daemon or worker reachable
+' The progress that --wait prints goes to a log file (stderr redirected by cmd.exe), so the
+' script never blocks on a full stderr pipe while it waits for stdout.
+'
+' No HTTP and no token: the CLI talks Zenoh to the cell directly, so this is for the MMI PC
+' that runs the daemon (or reaches its Zenoh endpoint); use submit_and_fetch.vbs otherwise.
+Option Explicit
+
+Const DEFAULT_AXISCAL = "axiscal"
+Const DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+Const DEFAULT_JOB = "job.json"
+Const SUBMIT_OPTIONS = "--wait --json"
+Const RE_METRICS = """metrics"":\{([^}]*)\}"
+Const RE_METRIC = """(A|E|R|B|M|A_up|A_down|E_up|E_down|R_up|R_down|B_mean)"":(-?[0-9.eE+-]+)"
+Const RE_RUN_ID = """run_id"":""([^""]+)"""
+Const RE_PDF = """(report\.pdf)"""
+
+Dim sh, fso, axiscal, endpoint, jobFile, logFile, cmd, ex, out, code, re, mm
+
+Set sh = CreateObject("WScript.Shell")
+Set fso = CreateObject("Scripting.FileSystemObject")
+axiscal = Arg("axiscal", DEFAULT_AXISCAL)
+endpoint = Arg("connect", DEFAULT_CONNECT)
+jobFile = Arg("job", ScriptDir() & DEFAULT_JOB)
+logFile = sh.ExpandEnvironmentStrings("%TEMP%") & "\axiscal-submit-" & Replace(Replace(CStr(Timer), ".", ""), ",", "") & ".log"
+
+cmd = sh.ExpandEnvironmentStrings("%ComSpec%") & " /c """ & Quote(axiscal) & " submit " & Quote(jobFile) & " " & SUBMIT_OPTIONS & _
+      " --connect " & endpoint & " 2>" & Quote(logFile) & """"
+WScript.Echo "running: " & cmd
+Set ex = sh.Exec(cmd)
+out = ex.StdOut.ReadAll          ' blocks until axiscal exits (it closes stdout)
+Do While ex.Status = 0
+    WScript.Sleep 100
+Loop
+code = ex.ExitCode
+
+Select Case code
+    Case 0
+        WScript.Echo "run " & Find(out, RE_RUN_ID) & " finished ok; ISO 230-2 (um):"
+        Set re = New RegExp
+        re.Pattern = RE_METRIC
+        re.Global = True
+        For Each mm In re.Execute(Find(out, RE_METRICS))
+            WScript.Echo "  " & mm.SubMatches(0) & " = " & mm.SubMatches(1)
+        Next
+        If Find(out, RE_PDF) <> "" Then WScript.Echo "certificate: axiscal fetch " & Find(out, RE_RUN_ID) & " report.pdf --out report.pdf"
+    Case 1
+        WScript.Echo "the job did not finish ok:"
+        WScript.Echo ReadLog(logFile)
+    Case 2
+        WScript.Echo "the job was rejected:"
+        WScript.Echo ReadLog(logFile)
+    Case Else
+        WScript.Echo "no cell reachable at " & endpoint & " (exit " & code & "):"
+        WScript.Echo ReadLog(logFile)
+End Select
+If fso.FileExists(logFile) Then fso.DeleteFile logFile
+WScript.Quit code
+
+
+Function Find(text, pattern)
+    Dim r, found
+    Set r = New RegExp
+    r.Pattern = pattern
+    Set found = r.Execute(text)
+    If found.Count > 0 Then Find = found(0).SubMatches(0) Else Find = ""
+End Function
+
+Function ReadLog(path)
+    If fso.FileExists(path) Then
+        If fso.GetFile(path).Size > 0 Then ReadLog = fso.OpenTextFile(path, 1).ReadAll Else ReadLog = "(no output)"
+    Else
+        ReadLog = "(no log)"
+    End If
+End Function
+
+Function Quote(s)
+    Quote = """" & s & """"
+End Function
+
+Function Arg(name, fallback)
+    If WScript.Arguments.Named.Exists(name) Then Arg = WScript.Arguments.Named(name) Else Arg = fallback
+End Function
+
+Function ScriptDir()
+    ScriptDir = Left(WScript.ScriptFullName, InStrRev(WScript.ScriptFullName, "\"))
+End Function

@@ -1,0 +1,136 @@
+"""The VBScript MMI examples: their requests, read out of the .vbs files, replayed against a
+real gateway and cell (daemon + worker); their reply patterns applied to the real replies."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import aiohttp
+import pytest
+
+from conftest import EXAMPLES, Gateway, SimCell
+from gateway_support import OPERATOR, VIEWER
+from vbs_replay import VBS_DIR, VbsScript
+
+FETCH = VbsScript("submit_and_fetch.vbs")
+CLI = VbsScript("submit_via_cli.vbs")
+JOB_JSON = (VBS_DIR / str(FETCH.consts["DEFAULT_JOB"])).read_text(encoding="utf-8")
+
+
+def test_the_scripts_job_is_the_seed_program():
+    """job.json beside the scripts is examples/seed-pendulum-10x5.toml, as JSON."""
+    assert json.loads(JOB_JSON) == tomllib.loads((EXAMPLES / "seed-pendulum-10x5.toml").read_text())
+
+
+def test_the_parser_found_what_the_script_sends():
+    """Guard the replay itself: if the script's shape changes, this says so plainly."""
+    assert [c.method for c in FETCH.calls] == ["POST", "GET", "GET", "GET"]
+    assert FETCH.calls[0].body_var == "jobJson" and all(not c.body_var for c in FETCH.calls[1:])
+    names = {h.name for h in FETCH.headers}
+    assert {"Authorization", "Accept", "Content-Type"} <= names
+    assert [h.name for h in FETCH.headers if h.only_with_body] == ["Content-Type"]
+    assert "MSXML2.ServerXMLHTTP" in FETCH.request_fn and "ADODB.Stream" in FETCH.text
+    assert "WScript.Shell" in CLI.text and ".Exec(" in CLI.text
+
+
+async def _send(http: aiohttp.ClientSession, script: VbsScript, call, env, body=None):
+    method, url, headers, data = script.request(call, env, body)
+    async with http.request(method, url, headers=headers, data=data, skip_auto_headers=("Content-Type",)) as r:
+        return r.status, r.headers.get("Content-Type", ""), await r.read()
+
+
+async def test_replay_submit_and_fetch_against_the_gateway(tmp_path, port):
+    async with SimCell(tmp_path, port, worker=True) as cell, Gateway(cell.endpoint) as g:
+        await g.wait_connected()
+        env = {"gateway": g.url, "token": OPERATOR, "jobJson": JOB_JSON}
+        post, poll, results, pdf = FETCH.calls
+        async with aiohttp.ClientSession() as http:
+            # 1. submit: 202, and the script's pattern finds the job id
+            status, ctype, body = await _send(http, FETCH, post, env, JOB_JSON)
+            assert status == 202, body
+            job_id = FETCH.find("RE_JOB_ID", body.decode())
+            assert re.fullmatch(r"j[\w.\-]+", job_id), body
+            env["jobId"] = job_id
+
+            # 2. poll until the state is one the script treats as final
+            final = str(FETCH.consts["FINAL_STATES"]).split()
+            states = []
+            for _ in range(2000):
+                status, ctype, body = await _send(http, FETCH, poll, env)
+                assert status == 200 and ctype.startswith("application/json")
+                text = body.decode()
+                state = FETCH.find("RE_STATE", text)
+                assert FETCH.find("RE_TOTAL", text) == "100"
+                states.append(state)
+                if state in final:
+                    break
+                await asyncio.sleep(0.05)
+            assert state == "done", text
+            assert "running" in states or len(states) >= 1
+            run_id = FETCH.find("RE_RUN_ID", text)
+            assert run_id.startswith("r"), text
+            env["runId"] = run_id
+
+            # 3. results (the script retries while the worker evaluates): the metrics it prints
+            for _ in range(int(FETCH.consts["RESULT_TRIES"])):
+                status, ctype, body = await _send(http, FETCH, results, env)
+                if status == 200:
+                    break
+                assert status == 404
+                await asyncio.sleep(0.2)
+            assert status == 200
+            block = FETCH.find("RE_METRICS", body.decode())
+            printed = dict(FETCH.pattern("RE_METRIC").findall(block))
+            metrics = json.loads(body)["metrics"]
+            assert {k: float(v) for k, v in printed.items()} == metrics
+
+            # 4. the certificate, as ADODB.Stream would save it
+            status, ctype, body = await _send(http, FETCH, pdf, env)
+            assert status == 200
+            assert ctype.startswith("application/pdf")  # the script's InStr(...) = 1 check
+            assert body.startswith(b"%PDF-") and body.rstrip().endswith(b"%%EOF")
+            (tmp_path / "report.pdf").write_bytes(body)
+
+            # a rejected job: 422, and the script's RE_ERROR lists every field with its reason
+            bad = json.loads(JOB_JSON)
+            bad["program"]["runs"] = "five"
+            bad["program"]["targets"]["last_mm"] = 5000.0
+            status, _, body = await _send(http, FETCH, post, env, json.dumps(bad))
+            assert status == 422
+            errors = FETCH.pattern("RE_ERROR").findall(body.decode())
+            assert errors and errors[0][0] == "job.program.runs" and errors[0][1]
+            # a wrong token: 401, and the script's ErrorText finds the reason; a viewer: 403
+            status, _, body = await _send(http, FETCH, post, {**env, "token": "not-the-token-at-all"}, JOB_JSON)
+            assert status == 401 and FETCH.pattern("RE_ERROR").search(body.decode())
+            status, _, body = await _send(http, FETCH, post, {**env, "token": VIEWER}, JOB_JSON)
+            assert status == 403 and "operator" in FETCH.pattern("RE_ERROR").search(body.decode()).group(2)
+
+
+def _axiscal() -> list[str]:
+    exe = Path(sys.executable).with_name("axiscal")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
+
+
+async def test_cli_path_prints_what_submit_via_cli_reads(tmp_path, port):
+    """The command submit_via_cli.vbs runs, on this machine: exit 0 and JSON its patterns read."""
+    probe = subprocess.run(_axiscal() + ["submit", "--help"], capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip("axiscal submit is not available")
+    async with SimCell(tmp_path, port, worker=True) as cell:
+        args = _axiscal() + ["submit", str(VBS_DIR / str(CLI.consts["DEFAULT_JOB"])), *str(CLI.consts["SUBMIT_OPTIONS"]).split(),
+                             "--connect", cell.endpoint]
+        proc = await asyncio.create_subprocess_exec(*args, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+        out, err = await asyncio.wait_for(proc.communicate(), 120)
+    assert proc.returncode == 0, err.decode()[-2000:]
+    text = out.decode()
+    run_id = CLI.find("RE_RUN_ID", text)
+    assert run_id.startswith("r")
+    printed = dict(CLI.pattern("RE_METRIC").findall(CLI.find("RE_METRICS", text)))
+    assert {k: float(v) for k, v in printed.items()} == json.loads(text)["metrics"]
+    assert CLI.find("RE_PDF", text) == "report.pdf"
