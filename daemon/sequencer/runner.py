@@ -21,6 +21,7 @@ with the plan from there, so the journal ends with the full count.
 from __future__ import annotations
 
 import asyncio
+import errno
 import logging
 import time
 from collections.abc import Callable
@@ -151,11 +152,22 @@ class TestRunner:
             await self._halt()
         stop = RunStop(run_id=self.run_id, time=self.clock.now(), status=status, reason=reason, points=self.done)
         if self.journal is not None:
-            await asyncio.to_thread(self._finish_journal, stop)
+            try:
+                await asyncio.to_thread(self._finish_journal, stop)
+            except OSError as exc:  # a full or broken disk must not swallow the stop
+                log.error("run %s: cannot write the stop to the journal: %s", self.run_id, exc)
         self.hooks.emit(stop)
         log.info("run %s ended %s with %d/%d points%s", self.run_id, status, self.done, self.total, f": {reason}" if reason else "",
                  extra={"run_id": self.run_id, "job_id": self.job_id})
         return stop
+
+    async def _journal_io(self, fn, *args):
+        """Journal I/O in a thread; a disk that fails (full, read-only) ends the run saying so."""
+        try:
+            return await asyncio.to_thread(fn, *args)
+        except OSError as exc:
+            code = errno.errorcode.get(exc.errno or 0, "OSError")
+            raise RunFailed(f"cannot write the run journal in {self.data_dir}: {exc.strerror or exc} ({code})") from None
 
     def _finish_journal(self, stop: RunStop) -> None:
         assert self.journal is not None
@@ -185,10 +197,10 @@ class TestRunner:
             resumed=self.resume,
         )
         if self.resume:
-            self.journal = await asyncio.to_thread(RunJournal.reopen, self.data_dir, self.run_id, start)
+            self.journal = await self._journal_io(RunJournal.reopen, self.data_dir, self.run_id, start)
             self.done = len(await asyncio.to_thread(read_points, self.journal.dir))
         else:
-            self.journal = await asyncio.to_thread(RunJournal.create, self.data_dir, start)
+            self.journal = await self._journal_io(RunJournal.create, self.data_dir, start)
         self._done_at_start = self.done
         self.hooks.emit(start)
         self.hooks.progress(self.done, self.total)
@@ -353,7 +365,7 @@ class TestRunner:
                 problem = f"interferometer error: {exc}"
             self.timing.dwell_s += self.clock.now() - t
             if window is not None:
-                await asyncio.to_thread(self._journal_window, window, attempt)
+                await self._journal_io(self._journal_window, window, attempt)
                 if window.signal_ok:
                     break
                 problem = f"interferometer signal lost (status 0x{window.bad_status():x})"
@@ -391,7 +403,7 @@ class TestRunner:
         snap = await self._call(self.motion.state())
         point = self._point(mv, window, env, snap.position_mm, t_move, t_in)
         assert self.journal is not None
-        await asyncio.to_thread(self._journal_point, point, env)
+        await self._journal_io(self._journal_point, point, env)
         self.done += 1
         self.hooks.emit(PointCaptured(run_id=self.run_id, point=point))
         self._progress()
