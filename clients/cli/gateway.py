@@ -20,7 +20,8 @@ def _fail(message: str) -> None:
 @click.command()
 @click.option("--listen", metavar="HOST:PORT", help="Address to serve HTTP on (default 127.0.0.1:8080; loopback only unless the config allows more).")
 @click.option("--connect", multiple=True, metavar="ENDPOINT", help="Zenoh endpoint of the cell (repeatable; default tcp/127.0.0.1:7447).")
-@click.option("--config", "config_path", type=click.Path(dir_okay=False), help="Gateway config (TOML): tokens and roles, allow_remote, … (see examples/gateway.toml).")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False),
+              help="Gateway config (TOML): tokens and roles, allow_remote, … (see examples/gateway.toml).")
 @click.option("--cell", help="Cell name in the key expressions (default cell1).")
 @click.option("--log-level", type=click.Choice(["debug", "info", "warning", "error"]), default="info", show_default=True)
 def gateway(listen, connect, config_path, cell, log_level) -> None:

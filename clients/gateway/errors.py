@@ -93,7 +93,7 @@ async def json_errors(request: web.Request, handler) -> web.StreamResponse:
         return resp
     except (ConnectionResetError, TimeoutError):
         raise
-    except Exception as exc:  # noqa: BLE001 - the answer is a JSON 500, the traceback goes to the log
+    except Exception as exc:  # the answer is a JSON 500, the traceback goes to the log
         log.exception("%s %s failed", request.method, request.path)
         return http_error(500, "$", f"internal error ({type(exc).__name__}); see the gateway log")
 

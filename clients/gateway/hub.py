@@ -115,7 +115,7 @@ class EventHub:
         async for msg in sub:
             try:
                 handler(msg)
-            except Exception:  # noqa: BLE001 - one bad message must not end the feed
+            except Exception:  # one bad message must not end the feed
                 log.exception("cannot relay a message from %s", sub.key)
 
     async def _watch_presence(self, cell: Cell) -> None:
@@ -211,7 +211,7 @@ class EventHub:
         for t in self._tasks:
             try:
                 await t
-            except (asyncio.CancelledError, Exception):  # noqa: BLE001
+            except (asyncio.CancelledError, Exception):
                 pass
         for sub in self._subs:
             sub.close()

@@ -70,7 +70,7 @@ class CellLink:
             for cb in self._on_connect:
                 try:
                     await cb(cell)
-                except Exception:  # noqa: BLE001 - one broken listener must not stop the link
+                except Exception:  # one broken listener must not stop the link
                     log.exception("on-connect callback failed")
             self.connected.set()
 
@@ -79,7 +79,7 @@ class CellLink:
             self._task.cancel()
             try:
                 await self._task
-            except (asyncio.CancelledError, Exception):  # noqa: BLE001
+            except (asyncio.CancelledError, Exception):
                 pass
         if self._cell is not None:
             await self._cell.close()

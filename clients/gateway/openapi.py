@@ -61,12 +61,12 @@ def _components() -> tuple[dict[str, dict], dict[int, list[dict]]]:
             if sub not in flat:
                 flat.append(sub)
     refs, components = msgspec.json.schema_components(flat, ref_template=REF)
-    by_type = {id(t): ref for t, ref in zip(flat, refs)}
+    by_type = {id(t): ref for t, ref in zip(flat, refs, strict=True)}
     return components, by_type  # type: ignore[return-value]
 
 
 def _schema_of(t: Any) -> dict:
-    _components_, by_type = _components()
+    by_type = _components()[1]
     subs = _types(t)
     refs = [by_type[id(s)] for s in subs]
     return refs[0] if len(refs) == 1 else {"anyOf": refs}
@@ -94,7 +94,8 @@ def _responses(r: Route) -> dict:
             out[str(status)] = {"description": _STATUS_TEXT.get(status, "OK")}
         elif t == "artefact":
             out[str(status)] = {
-                "description": "The artefact's bytes; Content-Type by file suffix, Content-Disposition inline (PDF, PNG, JSON) or attachment",
+                "description": "The artefact's bytes; Content-Type by file suffix, "
+                "Content-Disposition inline (PDF, PNG, JSON) or attachment",
                 "headers": {"Content-Disposition": {"schema": {"type": "string"}}, "X-Axiscal-SHA256": {"schema": {"type": "string"}}},
                 "content": {m: {"schema": {"type": "string", "contentMediaType": m}} for m in _ARTEFACT_MEDIA},
             }
@@ -102,7 +103,8 @@ def _responses(r: Route) -> dict:
             out[str(status)] = {
                 "description": "text/event-stream. Each event's name is the message kind: "
                 + ", ".join(EVENT_KINDS)
-                + "; its data one JSON message (see x-events). Run events, results and cell status carry ids and are replayed after a reconnect with Last-Event-ID.",
+                + "; its data one JSON message (see x-events). Run events, results and cell status carry ids "
+                "and are replayed after a reconnect with Last-Event-ID.",
                 "content": {"text/event-stream": {"schema": {"type": "string"}}},
                 "x-events": _sse_events(),
             }

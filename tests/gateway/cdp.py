@@ -152,7 +152,7 @@ class Chromium:
         for p in self.pages:
             try:
                 await p.close()
-            except Exception:  # noqa: BLE001 - the browser is going anyway
+            except Exception:  # the browser is going anyway
                 pass
         if self.http is not None:
             await self.http.close()

@@ -19,7 +19,7 @@ from axiscal.daemon.service import Daemon
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from gateway_support import OPERATOR, SERVICE, VIEWER  # noqa: E402
+from gateway_support import OPERATOR, SERVICE, VIEWER
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"

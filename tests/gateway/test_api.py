@@ -175,3 +175,30 @@ async def _wait_state(gateway, job_id: str, states: set[str], timeout: float = 6
         if time.monotonic() > deadline:
             raise AssertionError(f"job {job_id} still {info['state']}")
         await asyncio.sleep(0.05)
+
+
+async def test_gateway_first_then_daemon_and_a_daemon_restart(tmp_path, port):
+    """The gateway comes up alone (503), finds the daemon when it starts, and survives its restart."""
+    from conftest import SimCell
+    from gateway_support import SseReader
+
+    async with Gateway(f"tcp/127.0.0.1:{port}") as g:
+        async with g.http.get("/api/jobs", headers=auth(VIEWER)) as r:
+            assert r.status == 503
+        async with SimCell(tmp_path, port):
+            await g.wait_connected()
+            async with g.http.get("/api/jobs", headers=auth(VIEWER)) as r:
+                assert r.status == 200
+        async with g.http.get("/api/jobs", headers=auth(VIEWER)) as r:
+            assert r.status == 503
+        async with SimCell(tmp_path, port):  # the same cell again (its journal and queue persist)
+            await g.wait_connected(timeout=30)
+            stream = await g.http.get("/api/events", params={"kinds": "stop"}, headers=auth(VIEWER))
+            try:
+                async with g.http.post("/api/jobs", json=quick_job(), headers=auth(OPERATOR)) as r:
+                    assert r.status == 202
+                reader = SseReader(stream)
+                await reader.until(lambda e: e[0] == "stop", timeout=60)  # live events flow again
+            finally:
+                stream.close()
+            assert reader.of("stop")[0]["status"] == "ok"

@@ -8,7 +8,6 @@ import json
 import time
 
 import pypdf
-
 from conftest import Gateway, auth
 from gateway_support import OPERATOR, VIEWER, SseReader, quick_job
 

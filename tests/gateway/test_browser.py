@@ -12,7 +12,6 @@ import shutil
 import tomllib
 
 import pytest
-
 from cdp import Chromium, find_chromium
 from conftest import EXAMPLES, Gateway, SimCell, auth
 from gateway_support import OPERATOR, VIEWER

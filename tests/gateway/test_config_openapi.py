@@ -8,12 +8,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from openapi_spec_validator import validate
-
 from axiscal.clients.gateway import ConfigError, GatewayConfig, check_listen, load_config, openapi, parse_config
 from axiscal.clients.gateway.routes import ROUTES
 from conftest import EXAMPLES, Gateway, auth, free_port
 from gateway_support import VIEWER
+from openapi_spec_validator import validate
 
 TOKENS = {"0123456789abcdef0123": "operator"}
 
@@ -124,7 +123,6 @@ def test_openapi_is_valid_and_documents_every_route():
     assert {"$ref": "#/components/schemas/JobRequest"} in body and {"$ref": "#/components/schemas/IsoTestJob"} in body
     # the components are msgspec's own schemas of the bus Structs (same source as schemas/json)
     import msgspec
-
     from axiscal.schemas import JobInfo
 
     _, components = msgspec.json.schema_components([JobInfo], ref_template="#/components/schemas/{name}")

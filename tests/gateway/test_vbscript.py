@@ -13,7 +13,6 @@ from pathlib import Path
 
 import aiohttp
 import pytest
-
 from conftest import EXAMPLES, Gateway, SimCell
 from gateway_support import OPERATOR, VIEWER
 from vbs_replay import VBS_DIR, VbsScript
