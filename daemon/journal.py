@@ -4,7 +4,7 @@ Parquet has no footer until closed, so a run is journalled as Arrow IPC *streams
 a reader can read batch by batch up to the last complete one — a SIGKILL mid-run loses
 nothing that was captured. Layout of one run (directory from :func:`run_dir` only)::
 
-    <data-dir>/runs/<run_id>/
+    <data-dir>/cell=<cell>/axis=<axis>/date=<YYYY-MM-DD>/<run_id>/
         start.json            RunStart document (JSON, written atomically at run start)
         start-<k>.json        RunStart of a resumed session k (``resumed=True``)
         points-<k>.arrows     one record batch per CapturedPoint (flat columns + ``doc``)
@@ -21,6 +21,7 @@ of truth; the flat columns are there so polars/pyarrow can read the journal dire
 
 from __future__ import annotations
 
+import glob
 import os
 import re
 import threading
@@ -37,12 +38,32 @@ STOP = "stop.json"
 _SEGMENT = re.compile(r"^(points|samples|env)-(\d+)\.arrows$")
 
 
-def run_dir(data_dir: str | os.PathLike, run_id: str) -> Path:
-    """The one place a run's directory is computed (a later layout may partition it)."""
-    return Path(data_dir) / "runs" / run_id
+_RUN_ID = re.compile(r"^r(\d{4})(\d{2})(\d{2})-\d{6}-(.+)-[0-9a-f]+$")  # new_run_id(): r<YYYYMMDD>-<HHMMSS>-<axis>-<hex>
+
+
+def run_dir(data_dir: str | os.PathLike, run_id: str, cell: str | None = None) -> Path:
+    """The one place a run's directory is computed.
+
+    ``<data>/cell=<cell>/axis=<axis>/date=<YYYY-MM-DD>/<run_id>/``: hive-style partitions
+    (axis and UTC start day from the run id), so polars/pyarrow/DuckDB read a plant's tree
+    as one dataset with ``cell``, ``axis`` and ``date`` columns. Without ``cell`` (a reader
+    that knows only the run id) the run is looked up among the cells in ``data_dir``. A run
+    id of another form, or one not found, is ``<data>/runs/<run_id>/`` (the flat layout).
+    """
+    root = Path(data_dir)
+    m = _RUN_ID.match(run_id)
+    if m is None:
+        return root / "runs" / run_id
+    part = Path(f"axis={m.group(4)}") / f"date={m.group(1)}-{m.group(2)}-{m.group(3)}" / run_id
+    if cell is not None:
+        return root / f"cell={cell}" / part
+    for found in sorted(root.glob(f"cell=*/{glob.escape(str(part))}")):
+        return found
+    return root / "runs" / run_id
 
 
 def runs_root(data_dir: str | os.PathLike) -> Path:
+    """The flat layout's directory (run ids that carry no axis and date)."""
     return Path(data_dir) / "runs"
 
 
@@ -216,7 +237,7 @@ class RunJournal:
 
     @classmethod
     def create(cls, data_dir: str | os.PathLike, start: RunStart) -> "RunJournal":
-        d = run_dir(data_dir, start.run_id)
+        d = run_dir(data_dir, start.run_id, start.cell)
         d.mkdir(parents=True, exist_ok=False)
         _fsync_dir(d.parent)
         _fsync_write(d / START, encode_json(start))
@@ -365,7 +386,10 @@ def read_env(d: Path) -> list[EnvReading]:
 
 
 def list_runs(data_dir: str | os.PathLike) -> list[str]:
-    root = runs_root(data_dir)
-    if not root.is_dir():
-        return []
-    return sorted(p.name for p in root.iterdir() if (p / START).is_file())
+    """Run ids of every journalled run, partitioned or flat."""
+    root = Path(data_dir)
+    found = {p.parent.name for p in root.glob(f"cell=*/axis=*/date=*/*/{START}")}
+    flat = runs_root(data_dir)
+    if flat.is_dir():
+        found |= {p.name for p in flat.iterdir() if (p / START).is_file()}
+    return sorted(found)

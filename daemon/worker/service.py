@@ -30,6 +30,7 @@ JSON the ``data`` bytes are base64 (msgspec's encoding of ``bytes``).
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import os
 import re
@@ -70,6 +71,19 @@ log = logging.getLogger("axiscal.worker")
 
 FINISHED = ("ok", "aborted", "failed", "interrupted")
 QUERY_TIMEOUT_S = 10.0
+
+
+def _mode_of(config_file: str | None) -> str:
+    """The Zenoh config file's mode, else peer: a plant worker is a client of the router
+    (Zenoh >= 1.9 routers do not forward between peers; deploy/zenoh/client-to-router.json5)."""
+    if config_file:
+        try:
+            mode = json.loads(zenoh.Config.from_file(config_file).get_json("mode"))
+        except (zenoh.ZError, OSError, ValueError):
+            mode = None  # session_config reports an unreadable file
+        if mode in ("peer", "client"):
+            return mode
+    return "peer"
 
 
 def default_worker_id() -> str:
@@ -130,7 +144,7 @@ class Worker:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         if s.warm_up:
             await asyncio.to_thread(warm_up)
-        self.bus = Bus.open(session_config(s.listen, s.connect, base_file=s.zenoh_config_file))
+        self.bus = Bus.open(session_config(s.listen, s.connect, base_file=s.zenoh_config_file, mode=_mode_of(s.zenoh_config_file)))
         loop = self.bus.loop
         k = self.keys
         sess = self.bus.session
@@ -291,7 +305,7 @@ class Worker:
             return
         if replay.stop is None:
             return  # still running (or resumed): its RunStop brings it back
-        d = run_dir(self.data_dir, run_id)
+        d = run_dir(self.data_dir, run_id, replay.start.cell)
         if _complete_for(read_manifest(d), replay.stop):
             return
         samples = await self._query(self.keys.run_samples(run_id), SampleReplay)

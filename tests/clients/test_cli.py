@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from axiscal.daemon.journal import run_dir
 
 from .cellfix import EXAMPLES, CellProcesses, axiscal_cmd
 
@@ -115,7 +116,7 @@ def test_submit_wait_json_prints_the_metrics_of_results_json(running):
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)  # exactly one JSON document on stdout
     run_id = summary["run_id"]
-    stored = json.loads((running.data_dir / "runs" / run_id / "results.json").read_text())
+    stored = json.loads((run_dir(running.data_dir, run_id) / "results.json").read_text())
     assert summary["metrics"] == stored["axis_parameters"]
     analyze = axiscal("analyze", str(EXAMPLES / "points-10x5.csv"), "--json")
     assert analyze.returncode == 0, analyze.stderr
@@ -130,7 +131,7 @@ def test_submit_wait_json_prints_the_metrics_of_results_json(running):
     pdf = running.tmp_path / "report.pdf"
     got = axiscal("fetch", run_id, "report.pdf", "--out", str(pdf), endpoint=ep)
     assert got.returncode == 0, got.stderr
-    assert pdf.read_bytes() == (running.data_dir / "runs" / run_id / "report.pdf").read_bytes()
+    assert pdf.read_bytes() == (run_dir(running.data_dir, run_id) / "report.pdf").read_bytes()
     assert pdf.read_bytes()[:5] == b"%PDF-" and "application/pdf" in got.stderr
     missing = axiscal("fetch", run_id, "nothing.bin", "--out", str(running.tmp_path / "x"), endpoint=ep)
     assert missing.returncode == 2 and "nothing.bin" in _one_line_error(missing)

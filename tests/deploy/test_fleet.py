@@ -51,7 +51,7 @@ async def fleet(tmp_path):
     users = {"cella": "service", "cellb": "service", "worker": "service", "olga": "operator", "victor": "viewer"}
     for user, role in users.items():
         add_user(cred, user, role)
-    render_all(cred, template=TEMPLATE, client_base=DEPLOY / "zenoh" / "cell-to-router.json5",
+    render_all(cred, template=TEMPLATE, client_base=DEPLOY / "zenoh" / "client-to-router.json5",
                router_base=DEPLOY / "zenoh" / "zenohd-router.json5")
     secrets = cred.parent
 

@@ -14,6 +14,7 @@ from worker_helpers import Cell, small_program  # noqa: E402
 
 from axiscal.evaluation.report import format as fmt  # noqa: E402
 from axiscal.schemas import ApplyCompensationJob, CompensationTable  # noqa: E402
+from axiscal.daemon.journal import run_dir  # noqa: E402
 
 
 async def _apply(cell: Cell, job: ApplyCompensationJob) -> None:
@@ -22,7 +23,7 @@ async def _apply(cell: Cell, job: ApplyCompensationJob) -> None:
 
 
 def _figures(cell: Cell, run_id: str) -> dict:
-    return json.loads((cell.data_dir / "runs" / run_id / "results.json").read_bytes())["axis_parameters"]
+    return json.loads((run_dir(cell.data_dir, run_id) / "results.json").read_bytes())["axis_parameters"]
 
 
 def _pdf_text(path) -> str:
@@ -44,7 +45,7 @@ async def test_compensation_halves_E_and_an_inverted_table_makes_it_worse(tmp_pa
         await cell.worker.wait_built(after)
         e2 = _figures(cell, after)["E"]
 
-        table = json.loads((cell.data_dir / "runs" / before / "compensation.json").read_bytes())
+        table = json.loads((run_dir(cell.data_dir, before) / "compensation.json").read_bytes())
         inverted = CompensationTable(positions_mm=table["positions_mm"],
                                      corrections_mm=[-c for c in table["corrections_mm"]])
         await _apply(cell, ApplyCompensationJob(axis="X", table=inverted))
@@ -57,7 +58,7 @@ async def test_compensation_halves_E_and_an_inverted_table_makes_it_worse(tmp_pa
         await cell.worker.wait_built(off)
         e4 = _figures(cell, off)["E"]
 
-        pdf_after = _pdf_text(cell.data_dir / "runs" / after / "report.pdf")
+        pdf_after = _pdf_text(run_dir(cell.data_dir, after) / "report.pdf")
 
     print(f"E before {e1:.2f} µm, compensated {e2:.2f} µm, inverted {e3:.2f} µm, off {e4:.2f} µm")
     assert e2 <= 0.5 * e1, (e1, e2)
