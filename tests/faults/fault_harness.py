@@ -323,3 +323,86 @@ class FaultCell:
         assert len(self.backend.accepted_moves) == before + 1
         await self.backend.wait_still()
         assert math.isclose(self.backend.position(), move_to_mm, abs_tol=1e-6)
+
+
+# ---- the daemon and the worker as processes -------------------------------------------------
+
+
+def axiscal_cmd() -> list[str]:
+    import sys
+
+    exe = Path(sys.executable).with_name("axiscal")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
+
+
+def _no_nones(value):
+    """TOML has no null: an unset option is left out (its default is None anyway)."""
+    if isinstance(value, dict):
+        return {k: _no_nones(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_no_nones(v) for v in value]
+    return value
+
+
+class Process:
+    """``axiscal <command> --config <toml>`` as a subprocess (stderr to a log file)."""
+
+    def __init__(self, command: str, config: CellConfig, tmp_path: Path, *extra: str):
+        import tomli_w
+
+        self.command = command
+        self.config_path = tmp_path / "cell.toml"
+        self.config_path.write_text(tomli_w.dumps(_no_nones(msgspec.to_builtins(config))), encoding="utf-8")
+        self.log_path = tmp_path / f"{command}.log"
+        self.extra = list(extra)
+        self.proc = None
+
+    def start(self) -> None:
+        import os
+        import subprocess
+
+        self.proc = subprocess.Popen(
+            axiscal_cmd() + [self.command, "--config", str(self.config_path), "--log-level", "warning", *self.extra],
+            stdout=subprocess.DEVNULL, stderr=open(self.log_path, "ab"), env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+
+    @property
+    def pid(self) -> int:
+        assert self.proc is not None
+        return self.proc.pid
+
+    def sigkill(self) -> None:
+        import signal
+
+        assert self.proc is not None
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(10)
+
+    def stop(self) -> None:
+        import signal
+        import subprocess
+
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.proc.send_signal(signal.SIGKILL)
+                self.proc.wait(10)
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+
+async def connect_when_up(endpoint: str, timeout: float = 30.0, client: str = "fault-test") -> ClientCell:
+    """The product's client, retried while a daemon process is still starting."""
+    from axiscal.clients.errors import NoDaemon
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return await ClientCell.connect(endpoint, timeout_s=10.0, client=client)
+        except NoDaemon:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.2)
