@@ -84,17 +84,22 @@ class Page:
         return res.get("result", {}).get("value")
 
     async def wait_for(self, expression: str, timeout: float = 30.0, what: str = "") -> Any:
+        """Poll ``expression`` until truthy; an exception while the page is still loading counts as false."""
         deadline = time.monotonic() + timeout
+        guarded = f"(() => {{ try {{ return ({expression}); }} catch (e) {{ return false; }} }})()"
         while True:
-            value = await self.evaluate(expression)
+            value = await self.evaluate(guarded)
             if value:
                 return value
             if time.monotonic() > deadline:
                 raise AssertionError(f"timed out waiting for {what or expression}; JS errors: {self.exceptions[-3:]}")
             await asyncio.sleep(0.1)
 
-    async def goto(self, url: str) -> None:
+    async def goto(self, url: str, timeout: float = 30.0) -> None:
+        """Navigate and wait until the new document has loaded."""
         await self.send("Page.navigate", {"url": url})
+        await self.wait_for(f"location.href.startsWith({json.dumps(url.split('#')[0])}) && document.readyState === 'complete'",
+                            timeout, f"{url} loaded")
 
     async def screenshot(self, path: Path, full_page: bool = True) -> Path:
         params: dict[str, Any] = {"format": "png"}
