@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from .analysis import Analysis
 
-_LABELS = {
+#: How a terminal names each ISO 230-2 metric key (also used by ``axiscal demo``).
+METRIC_LABELS = {
     "A": "Accuracy A", "A_up": "Accuracy A↑", "A_down": "Accuracy A↓",
     "E": "Systematic deviation E", "E_up": "Systematic deviation E↑", "E_down": "Systematic deviation E↓",
     "M": "Mean bidirectional deviation M",
@@ -27,7 +28,7 @@ def render_text(a: Analysis) -> str:
         "ISO 230-2:2014                        µm",
     ]
     for key, value in iso.metrics.items():
-        lines.append(f"  {_LABELS[key]:<32}{value:>9.3f}")
+        lines.append(f"  {METRIC_LABELS[key]:<32}{value:>9.3f}")
     lines += ["", "VDI/DGQ 3441                          µm"]
     for key, value in a.vdi.metrics.items():
         lines.append(f"  {key:<32}{value:>9.3f}")

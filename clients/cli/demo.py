@@ -55,13 +55,6 @@ SEED_JOB = IsoTestJob(
     )
 )
 
-LABELS = {
-    "A": "Accuracy A", "A_up": "Forward accuracy A↑", "A_down": "Backward accuracy A↓",
-    "E": "Systematic positional deviation E", "E_up": "Forward E↑", "E_down": "Backward E↓",
-    "M": "Range of mean bidirectional deviation M",
-    "R": "Repeatability R", "R_up": "Forward repeatability R↑", "R_down": "Backward repeatability R↓",
-    "B": "Reversal value B", "B_mean": "Mean reversal value B̄",
-}
 
 
 def _free_port() -> int:
@@ -136,9 +129,11 @@ async def _run(endpoint: str, request: JobRequest, data_dir: Path, procs: list[s
             return 1
         summary = await cell.results(run_id, timeout_s=60.0)
     click.echo(f"ISO 230-2:2014 positioning test, run {run_id} ({summary.axis} axis, simulated cell)")
-    for key, label in LABELS.items():
+    from axiscal.evaluation.report_text import METRIC_LABELS
+
+    for key, label in METRIC_LABELS.items():
         if key in summary.metrics:
-            click.echo(f"  {label:<42} {summary.metrics[key]:9.3f} µm")
+            click.echo(f"  {label:<34} {summary.metrics[key]:9.3f} µm")
     if summary.vdi3441:
         click.echo("VDI/DGQ 3441: " + ", ".join(f"{k} {v:.3f} µm" for k, v in summary.vdi3441.items()))
     env = summary.environment

@@ -32,7 +32,7 @@ def test_demo_runs_the_seed_program_and_prints_figures_and_pdf(tmp_path):
     pdf = Path(re.search(r"Certificate: (\S+)", out).group(1))
     assert pdf.is_file() and pdf.read_bytes()[:5] == b"%PDF-"
     # the printed E is the engine's E on the stored points
-    printed_e = float(re.search(r"Systematic positional deviation E\s+([-\d.]+) µm", out).group(1))
+    printed_e = float(re.search(r"Systematic deviation E\s+([-\d.]+) µm", out).group(1))
     points = load_points(pdf.parent / "points.parquet")
     assert len(points.target_mm) == 100
     assert abs(evaluate(points).metrics["E"] - printed_e) < 0.0005
