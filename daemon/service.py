@@ -212,7 +212,14 @@ class Daemon:
     # ---- queryables --------------------------------------------------------------------
     async def _on_jobs(self, req: Request):
         assert self.queue is not None
-        parts = Keys.split(req.key)[len(Keys.split(self.keys.base)) + 1 :]  # after ".../jobs"
+        key = Keys.split(req.key)
+        if any("*" in chunk or "$" in chunk for chunk in key):
+            # a wildcard query would act on whatever it matches: a submit or a cancel must be named
+            raise QueryError([FieldError(field="$", reason=f"{req.key}: wildcards are not accepted on job keys; name the key exactly")])
+        base = Keys.split(self.keys.base) + ["jobs"]
+        if key[: len(base)] != base:
+            raise QueryError([FieldError(field="$", reason=f"nothing at {req.key}")])
+        parts = key[len(base) :]
         if not parts:
             return self.queue.listing()
         if parts == ["submit"]:

@@ -221,3 +221,19 @@ async def test_telemetry_and_log_records_flow_continuously(cell):
     finally:
         for s in subs:
             s.undeclare()
+
+
+async def test_wildcard_job_keys_are_refused(cell):
+    """A query on axiscal/cell1/*/submit or jobs/*/cancel must not act on whatever it matches."""
+    daemon, sim, client = cell
+    payload = msgspec.json.encode(JobRequest(job=IsoTestJob(program=short_program())))
+    base = client.keys.base
+    for key in (f"{base}/*/submit", f"{base}/jobs/*", f"{base}/**/submit", f"{base}/jobs/*/cancel"):
+        replies = await asyncio.to_thread(client.raw, key, payload)
+        assert replies, key
+        for raw in replies:
+            doc = json.loads(raw)
+            assert doc["kind"] in ("rejected", "error"), (key, doc)
+            assert "wildcards" in doc["errors"][0]["reason"]
+    assert (await client.jobs()).jobs == []
+    assert not sim.sim_axes["X"].enabled()
