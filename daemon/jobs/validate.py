@@ -78,7 +78,8 @@ def check_request(req: JobRequest, facts: CellFacts) -> list[FieldError]:
         return errs
     limits = facts.soft_limits.get(axis)
     if isinstance(job, IsoTestJob):
-        target_errors = any(e.field.startswith("job.program.targets") for e in errs)
+        # the plan's size comes from the targets and the runs: with either wrong (runs=10**12) it would never finish
+        target_errors = any(e.field.startswith(("job.program.targets", "job.program.runs")) for e in errs)
         if not target_errors:
             if limits is None:
                 errs.append(FieldError(field=axis_field, reason=f"soft limits of axis {axis!r} are unknown (controller not connected?); try again"))
