@@ -7,6 +7,7 @@ daemon against the resolved plan; this module knows nothing of hardware.
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 from .common import FieldError
 from .jobs import ApplyCompensationJob, Job, JobRequest, MoveJob
@@ -38,7 +39,7 @@ def validate_program(p: TestProgram, where: str = "program") -> list[FieldError]
         if bad:
             err(f"targets.positions_mm[{bad[0]}]", "target must be a finite number of mm")
         elif len(set(pos)) != len(pos):
-            dup = sorted({x for x in pos if pos.count(x) > 1})
+            dup = sorted(x for x, k in Counter(pos).items() if k > 1)[:10]  # linear: a huge list must not stall the daemon
             err("targets.positions_mm", f"targets must be distinct; repeated: {dup}")
     elif isinstance(t, TargetRange):
         if not (_finite(t.first_mm) and _finite(t.last_mm)):
