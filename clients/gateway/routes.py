@@ -89,6 +89,8 @@ async def submit_job(request: web.Request) -> web.Response:
         data = json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         return json_body_error(exc)
+    except RecursionError:  # "[[[[…" a hundred thousand deep
+        return http_error(422, "$", "the body is nested too deeply to be a job")
     if not isinstance(data, dict):
         return http_error(422, "$", f"a job is a JSON object, not {type(data).__name__}")
     try:
