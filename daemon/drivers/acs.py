@@ -55,6 +55,14 @@ class AcsError(DriverError):
         self.command = command
 
 
+def _parsed(parse, reply: str, command: str, address: str):
+    """A garbled or non-numeric answer is the controller's fault: a DriverError, never a ValueError."""
+    try:
+        return parse(reply)
+    except (ValueError, IndexError, OverflowError):
+        raise DriverError(f"the ACS controller at {address} answered {reply[:40]!r} to {command!r}, not a number") from None
+
+
 class ControllerNotAnswering(ConnectionLost, DeviceTimeout):
     """No reply within the timeout: both a timeout and a lost link (the link is dropped)."""
 
@@ -199,10 +207,10 @@ class AcsMotionController:
         return await self._transact(text, expect_value=True)
 
     async def query_number(self, text: str) -> float:
-        return parse_number(await self.query(text))
+        return _parsed(parse_number, await self.query(text), text, self.address)
 
     async def query_int(self, text: str) -> int:
-        return parse_int(await self.query(text))
+        return _parsed(parse_int, await self.query(text), text, self.address)
 
     async def _transact(self, text: str, expect_value: bool) -> str:
         async with self._lock:
