@@ -144,6 +144,10 @@ class Bus:
         daemon keeps serving either way.
         """
 
+        # a concrete key answers under its own name, so replies of several cells to one
+        # wildcard query stay apart (Zenoh consolidates replies that share a key)
+        own_key = None if "*" in key else key
+
         def on_query(query: zenoh.Query) -> None:
             try:
                 payload = query.payload.to_bytes() if query.payload is not None else b""
@@ -155,7 +159,7 @@ class Bus:
                 query.drop()
                 return
             try:
-                self.loop.call_soon_threadsafe(self._spawn, query, req, handler)
+                self.loop.call_soon_threadsafe(self._spawn, query, req, handler, own_key)
             except RuntimeError:  # loop closed: shutting down
                 query.drop()
 
@@ -163,12 +167,12 @@ class Bus:
         self._entities.append(q)
         return q
 
-    def _spawn(self, query: zenoh.Query, req: Request, handler: Handler) -> None:
-        task = self.loop.create_task(self._answer(query, req, handler))
+    def _spawn(self, query: zenoh.Query, req: Request, handler: Handler, own_key: str | None = None) -> None:
+        task = self.loop.create_task(self._answer(query, req, handler, own_key))
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
 
-    async def _answer(self, query: zenoh.Query, req: Request, handler: Handler) -> None:
+    async def _answer(self, query: zenoh.Query, req: Request, handler: Handler, own_key: str | None = None) -> None:
         try:
             try:
                 msg = await handler(req)
@@ -181,7 +185,7 @@ class Bus:
                 msg = ErrorReply(errors=[FieldError(field="$", reason=f"nothing at {req.key}")])
             data, enc = encode_reply(msg, req.wants_json)
             if not self._closed:
-                query.reply(query.key_expr, data, encoding=enc)
+                query.reply(own_key or query.key_expr, data, encoding=enc)
         except Exception:  # noqa: BLE001
             log.exception("could not reply to %s", req.key)
         finally:

@@ -8,6 +8,8 @@ read limits when the job starts.
 
 from __future__ import annotations
 
+import msgspec
+
 import json
 import os
 from dataclasses import dataclass, field
@@ -78,15 +80,17 @@ def check_request(req: JobRequest, facts: CellFacts) -> list[FieldError]:
         return errs
     limits = facts.soft_limits.get(axis)
     if isinstance(job, IsoTestJob):
-        # the plan's size comes from the targets and the runs: with either wrong (runs=10**12) it would never finish
-        target_errors = any(e.field.startswith(("job.program.targets", "job.program.runs")) for e in errs)
+        # the set of planned positions does not depend on the number of runs: check the limits on a
+        # two-run plan, so an absurd run count (10**12) cannot stall the check and is still reported
+        target_errors = any(e.field.startswith("job.program.targets") for e in errs)
         if not target_errors:
             if limits is None:
                 errs.append(FieldError(field=axis_field, reason=f"soft limits of axis {axis!r} are unknown (controller not connected?); try again"))
             else:
                 try:
-                    targets = resolve_targets(job.program)
-                    plan = build_plan(job.program, targets)
+                    probe = msgspec.structs.replace(job.program, runs=2)
+                    targets = resolve_targets(probe)
+                    plan = build_plan(probe, targets)
                 except Exception as exc:  # noqa: BLE001 - the program is wrong in a way validation missed
                     errs.append(FieldError(field="job.program", reason=f"cannot plan this program: {exc}"))
                 else:

@@ -333,24 +333,31 @@ class Worker:
         summary = msgspec.convert(manifest["summary"], ResultSummary)
         self.bus.put(self.keys.run_result(summary.run_id), summary, reliable=True)
 
-    async def _query(self, key: str, typ: type):
+    async def _query_all(self, key: str, typ: type) -> list | None:
+        """Every reply of type ``typ`` (a fleet worker's ``runs`` query is answered by each daemon)."""
         assert self.bus is not None
         session = self.bus.session
 
         def get() -> list[bytes]:
-            return [r.ok.payload.to_bytes() for r in session.get(key, timeout=QUERY_TIMEOUT_S) if r.ok is not None]
+            replies = session.get(key, timeout=QUERY_TIMEOUT_S, consolidation=zenoh.ConsolidationMode.NONE)
+            return [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
 
         try:
             replies = await asyncio.to_thread(get)
         except zenoh.ZError as exc:
             log.warning("worker: query %s failed: %s", key, exc)
             return None
+        out = []
         for body in replies:
             try:
-                return decode(body, typ, "msgpack")
+                out.append(decode(body, typ, "msgpack"))
             except ValueError:
                 continue  # an ErrorReply (no such run) or another responder's answer
-        return None
+        return out
+
+    async def _query(self, key: str, typ: type):
+        replies = await self._query_all(key, typ)
+        return replies[0] if replies else None
 
     async def _rescanner(self) -> None:
         while True:
@@ -368,11 +375,11 @@ class Worker:
 
     async def rescan(self) -> list[str]:
         """Queue every finished run of the daemon's listing that lacks a complete artefact set."""
-        listing = await self._query(self.keys.runs(), RunList)
-        if listing is None:
+        listings = await self._query_all(self.keys.runs(), RunList)
+        if not listings:
             return []
         todo = []
-        for info in listing.runs:
+        for info in (info for listing in listings for info in listing.runs):
             if info.state not in FINISHED or info.finished_at is None or info.run_id in self._queued:
                 continue
             doc = read_manifest(run_dir(self.data_dir, info.run_id))

@@ -146,3 +146,25 @@ async def test_router_acl_keeps_a_viewer_from_every_cell(fleet):
             assert d.queue.listing().jobs == []
     finally:
         viewer.close()
+
+
+async def test_fleet_worker_catches_up_on_every_cell(fleet):
+    """The `runs` listing is answered by each daemon: a catch-up must read all the answers."""
+    op = session(fleet["router"], fleet["secrets"] / "zenoh-olga.json5")
+    try:
+        runs: dict[str, str] = {}
+        for cell in CELLS:
+            keys = Keys(cell)
+            await wait_alive(op, keys.daemon_alive())
+            got = await asyncio.to_thread(replies, op, keys.jobs_submit(), encode(quick_test()))
+            runs[cell] = await _job_run(fleet["daemons"][cell], msgspec.msgpack.decode(got[0], type=SubmitReply).job_id)
+    finally:
+        op.close()
+    worker: Worker = fleet["worker"]
+    for run_id in runs.values():
+        await worker.wait_built(run_id, timeout=120)
+    markers = [p for p in fleet["data"].rglob("artefacts.json")]
+    assert len(markers) == 2
+    for marker in markers:  # as if the worker had missed both runs
+        marker.unlink()
+    assert sorted(await worker.rescan()) == sorted(runs.values())
