@@ -30,7 +30,6 @@ import codecs
 import itertools
 import json
 import logging
-from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -38,7 +37,7 @@ from axiscal.daemon.clock import Clock, WallClock
 from axiscal.schemas import DeviceIdentity, EnvReading, SampleBatch
 from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_INVALID, SIGNAL_OK
 
-from .base import ConnectionLost, DeviceTimeout, DriverError
+from .base import BatchReader, ConnectionLost, DeviceTimeout, DriverError
 
 log = logging.getLogger(__name__)
 
@@ -268,7 +267,7 @@ def _is_error_number(value: Any) -> bool:
     return value not in (0, None, "null")
 
 
-class AttocubeInterferometer:
+class AttocubeInterferometer(BatchReader):
     """The :class:`~axiscal.daemon.drivers.base.Interferometer` for an attocube IDS3010.
 
     The three IDS axes are the three channels. ``timeout_s`` bounds every request (real
@@ -409,16 +408,6 @@ class AttocubeInterferometer:
         Lissajous figure, which the vendor documents as taking 14–20 s (hence the long timeout)."""
         await self._call(RESET_ERROR, renormalise, timeout_s=max(25.0, self._link.timeout_s) if renormalise else None)
 
-    async def samples(self) -> AsyncIterator[SampleBatch]:
-        """Batches of ``batch`` samples until :meth:`close`; ConnectionLost if the device goes away."""
-        while not self._closed:
-            try:
-                batch = await self.read(self.batch)
-            except ConnectionLost:
-                if self._closed:
-                    return
-                raise
-            yield batch
 
     async def read(self, n: int = 1) -> SampleBatch:
         if n < 1:

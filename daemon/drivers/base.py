@@ -155,3 +155,28 @@ class Interferometer(Protocol):
         """The next ``n`` samples (blocking until they exist)."""
         ...
     async def environment(self) -> EnvReading: ...
+
+
+class BatchReader:
+    """``samples()`` for instruments polled in blocks: ``read(batch)`` until :meth:`close`.
+
+    A mixin for drivers whose device has no push stream of its own (attocube JSON-RPC,
+    the SIOS library); the subclass sets ``batch`` and ``_closed`` and implements ``read``.
+    """
+
+    batch: int
+    _closed: bool
+
+    async def read(self, n: int = 1) -> SampleBatch:  # pragma: no cover - the subclass reads
+        raise NotImplementedError
+
+    async def samples(self) -> AsyncIterator[SampleBatch]:
+        """Batches of ``batch`` samples until closed; ConnectionLost if the device goes away."""
+        while not self._closed:
+            try:
+                batch = await self.read(self.batch)
+            except ConnectionLost:
+                if self._closed:
+                    return
+                raise
+            yield batch

@@ -37,7 +37,7 @@ import asyncio
 import ctypes
 import logging
 import os
-from collections.abc import AsyncIterator, Callable
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -45,7 +45,7 @@ from axiscal.daemon.clock import Clock, WallClock
 from axiscal.schemas import DeviceIdentity, EnvReading, SampleBatch
 from axiscal.schemas.telemetry import SIGNAL_BEAM_LOST, SIGNAL_INVALID, SIGNAL_OK
 
-from .base import ConnectionLost, DeviceTimeout, DriverError
+from .base import BatchReader, ConnectionLost, DeviceTimeout, DriverError
 
 log = logging.getLogger(__name__)
 
@@ -211,7 +211,7 @@ def _status_word(flags: int) -> int:
     return word
 
 
-class SiosInterferometer:
+class SiosInterferometer(BatchReader):
     """The :class:`~axiscal.daemon.drivers.base.Interferometer` for a SIOS device via ``siosifm``.
 
     ``connection`` is ``usb`` / ``usb:N`` / ``com:PORT`` / ``network:HOST``, or the kind alone
@@ -378,15 +378,6 @@ class SiosInterferometer:
         rc = await self._run(lib.IfmSetToZero, dev, IFM_CHANNEL1 | IFM_CHANNEL2 | IFM_CHANNEL3)
         self._check(lib, "IfmSetToZero", rc)
 
-    async def samples(self) -> AsyncIterator[SampleBatch]:
-        while not self._closed:
-            try:
-                batch = await self.read(self.batch)
-            except ConnectionLost:
-                if self._closed:
-                    return
-                raise
-            yield batch
 
     async def read(self, n: int = 1) -> SampleBatch:
         if n < 1:
