@@ -1,0 +1,168 @@
+"""The 10 kHz × 3-channel interferometer stream: daemon CPU, samples lost, bus latency to a subscriber.
+
+The daemon runs as its own process (``axiscal daemon``, the built-in simulated cell at
+time scale 1, so the stream is the instrument's real 10 kHz in batches of 100), idle —
+no job — as a viewer would watch it. A subscriber in this process counts every
+:class:`SampleBatch`:
+
+* samples lost: gaps in ``seq`` (a batch missing) and in ``first_index`` (each batch must
+  start where the previous one ended: ``first_index + len(t)``), counted in samples;
+* latency: receive time − the time stamp of the batch's last sample (both on the wall
+  clock; includes the wait for the batch's last sample to exist, 0–10 ms by design);
+* daemon CPU: psutil ``cpu_times`` of the daemon process over the window, in % of one core.
+
+Targets (issue 8): 0 samples lost, daemon CPU ≤ 10 % of a core.
+
+    python benchmarks/bench_stream.py [--seconds 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import msgspec
+import psutil
+import tomli_w
+import zenoh
+
+from axiscal.clients.client import client_config
+from axiscal.daemon.config import SimAxisConfig, default_config
+from axiscal.schemas import Keys, SampleBatch
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Counter:
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.dec = msgspec.msgpack.Decoder(SampleBatch)
+        self.batches = 0
+        self.samples = 0
+        self.seq_gaps = 0
+        self.index_gap_samples = 0
+        self.latency_ms: list[float] = []
+        self.last_seq: int | None = None
+        self.next_index: int | None = None
+        self.counting = False
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        now = time.time()
+        b = self.dec.decode(sample.payload.to_bytes())
+        with self.lock:
+            if not self.counting:
+                self.last_seq, self.next_index = b.seq, b.first_index + len(b.t)
+                return
+            if self.last_seq is not None and b.seq != self.last_seq + 1:
+                self.seq_gaps += b.seq - self.last_seq - 1
+            if self.next_index is not None and b.first_index != self.next_index:
+                self.index_gap_samples += abs(b.first_index - self.next_index)
+            self.last_seq, self.next_index = b.seq, b.first_index + len(b.t)
+            self.batches += 1
+            self.samples += len(b.t)
+            if b.t:
+                self.latency_ms.append((now - b.t[-1]) * 1000.0)
+
+
+def pct(values: list[float], q: float) -> float:
+    values = sorted(values)
+    return values[min(len(values) - 1, int(q / 100 * len(values)))] if values else float("nan")
+
+
+def run(seconds: float) -> dict:
+    port = free_port()
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = default_config()
+        zen = msgspec.structs.replace(cfg.zenoh, listen=[f"tcp/127.0.0.1:{port}"], connect=[], multicast_scouting=False)
+        cfg = msgspec.structs.replace(cfg, data_dir=str(Path(tmp) / "var"), time_scale=1.0, zenoh=zen,
+                                      axes={"X": SimAxisConfig(home_on_start=False)})
+        path = Path(tmp) / "cell.toml"
+        path.write_text(tomli_w.dumps(_no_nones(msgspec.to_builtins(cfg))), encoding="utf-8")
+        exe = Path(sys.executable).with_name("axiscal")
+        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
+        proc = subprocess.Popen(cmd + ["daemon", "--config", str(path), "--log-level", "warning"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        counter = Counter()
+        session = None
+        try:
+            deadline = time.monotonic() + 30
+            while session is None:
+                try:
+                    session = zenoh.open(client_config([f"tcp/127.0.0.1:{port}"]))
+                except zenoh.ZError:
+                    if time.monotonic() > deadline:
+                        raise
+                    time.sleep(0.2)
+            sub = session.declare_subscriber(Keys().ifm_samples(), zenoh.handlers.Callback(counter.on_sample, lambda: None))
+            while counter.last_seq is None:  # the stream reached us
+                assert time.monotonic() < deadline, "no sample batch within 30 s"
+                time.sleep(0.05)
+            time.sleep(2.0)  # warm-up: imports done, telemetry loops settled
+            p = psutil.Process(proc.pid)
+            with counter.lock:
+                counter.counting = True
+            c0, t0 = p.cpu_times(), time.monotonic()
+            time.sleep(seconds)
+            c1, t1 = p.cpu_times(), time.monotonic()
+            with counter.lock:
+                counter.counting = False
+            sub.undeclare()
+        finally:
+            if session is not None:
+                session.close()
+            proc.terminate()
+            proc.wait(20)
+    wall = t1 - t0
+    cpu = (c1.user - c0.user + c1.system - c0.system) / wall * 100.0
+    return {
+        "seconds": wall,
+        "batches": counter.batches,
+        "samples": counter.samples,
+        "rate_hz": counter.samples / wall,
+        "lost_batches": counter.seq_gaps,
+        "lost_samples": counter.index_gap_samples,
+        "cpu_pct": cpu,
+        "p50_ms": statistics.median(counter.latency_ms) if counter.latency_ms else float("nan"),
+        "p99_ms": pct(counter.latency_ms, 99),
+        "max_ms": max(counter.latency_ms) if counter.latency_ms else float("nan"),
+    }
+
+
+def _no_nones(value):
+    if isinstance(value, dict):
+        return {k: _no_nones(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_no_nones(v) for v in value]
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0, help="measurement window (default 20 s)")
+    args = ap.parse_args(argv)
+    r = run(args.seconds)
+    print(f"## 10 kHz x 3-channel stream ({r['seconds']:.1f} s window, daemon idle, time scale 1)")
+    print()
+    print("| samples received | rate (Hz) | batches lost (seq gaps) | samples lost (first_index gaps) | daemon CPU (% of a core) | latency p50 (ms) | p99 (ms) | max (ms) |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"| {r['samples']} | {r['rate_hz']:.0f} | {r['lost_batches']} | {r['lost_samples']} | {r['cpu_pct']:.1f} | {r['p50_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} |")
+    print()
+    ok = r["lost_samples"] == 0 and r["lost_batches"] == 0 and r["cpu_pct"] <= 10.0
+    print(f"targets: 0 samples lost, CPU <= 10 % of a core -> {'met' if ok else 'MISSED'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
