@@ -1,0 +1,305 @@
+"""Cycle time of the seed's ISO 230-2 program against its physical lower bound (issue 8, target ≤ 1.01).
+
+Lower bound = Σ over every planned move (the datum approach included) of the minimum
+time of a jerk-limited S-curve with the program's v/a/j limits for that distance, plus
+``settle_s`` + ``dwell_s`` per capture, plus the one settle before zeroing at the datum.
+The S-curve time is a closed form (:func:`scurve_time`, written here and cross-checked
+against the simulator's numerical profile :func:`axiscal.daemon.sim.profile.point_to_point`).
+
+A 10 × 5 program with 6 s dwells takes ~12 minutes at time scale 1, so this measures a
+SHORTENED program with the seed's motion parameters (same range, fewer targets/runs,
+shorter dwell) at time scale 1 and extrapolates: the overhead per move (measured −
+bound) / moves is assumed to be the same for every move of the full program, so
+predicted full cycle = full bound + overhead/move × full move count. The assumption
+holds if the overhead is a fixed cost per move/capture (bus round trips, journal fsync,
+in-position polling, the simulated servo's settling into the in-position window) and
+does not grow with the dwell — a 6 s dwell is a timer on the same clock as a 1 s one.
+
+    python benchmarks/bench_cycle_time.py            # ~45 s
+    python benchmarks/bench_cycle_time.py --dwell 0.5 --runs 2 --targets 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import socket
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import msgspec
+import zenoh
+
+from axiscal.daemon.bus import session_config
+from axiscal.daemon.config import SimAxisConfig, default_config
+from axiscal.daemon.drivers.factory import build_cell
+from axiscal.daemon.sequencer.plan import build_plan, captures, resolve_targets
+from axiscal.daemon.service import Daemon
+from axiscal.schemas import (
+    Accepted,
+    CapturedPoint,
+    DwellCapture,
+    IsoTestJob,
+    JobRequest,
+    Keys,
+    Motion,
+    PointCaptured,
+    RunEvent,
+    RunStart,
+    RunStop,
+    SubmitReply,
+    TargetRange,
+    TestProgram,
+    encode,
+)
+
+
+def seed_program(**kw) -> TestProgram:
+    """The seed's program: 10 targets 10…163 mm × 5 runs, pendulum, 6 s dwell, 50 mm/s, 4800 mm/s², 6000 mm/s³."""
+    base = dict(
+        targets=TargetRange(first_mm=10.0, last_mm=163.0, count=10),
+        runs=5,
+        sequence="pendulum",
+        execution="bidirectional",
+        motion=Motion(velocity_mm_s=50.0, acceleration_mm_s2=4800.0, jerk_mm_s3=6000.0),
+        capture=DwellCapture(settle_s=0.5, dwell_s=6.0, samples=10),
+    )
+    base.update(kw)
+    return TestProgram(**base)
+
+
+# ---- the lower bound ---------------------------------------------------------------------
+def scurve_time(distance: float, v: float, a: float, j: float) -> float:
+    """Minimum rest-to-rest time over ``distance`` with |velocity| ≤ v, |acceleration| ≤ a, |jerk| ≤ j.
+
+    A symmetric S-ramp to peak speed vp lasts T(vp) = vp/a + a/j when vp ≥ a²/j (the
+    acceleration saturates) and 2·√(vp/j) otherwise, and covers vp·T(vp)/2; accelerating
+    and braking therefore cover vp·T(vp). If that fits at vp = v the rest is cruise.
+    """
+    d = abs(distance)
+    if d <= 0.0:
+        return 0.0
+    a_sat = a * a / j  # speed change at which the acceleration reaches its limit
+
+    def ramp(vp: float) -> float:
+        return vp / a + a / j if vp >= a_sat else 2.0 * math.sqrt(vp / j)
+
+    if v * ramp(v) <= d:
+        return ramp(v) + d / v  # 2·ramp + (d − v·ramp)/v
+    # no cruise: peak speed vp < v with vp·T(vp) = d
+    vp = (d * d * j / 4.0) ** (1.0 / 3.0)  # acceleration does not saturate: vp·2√(vp/j) = d
+    if vp >= a_sat:  # it does: vp²/a + vp·a/j = d
+        vp = 0.5 * a * (-a / j + math.sqrt((a / j) ** 2 + 4.0 * d / a))
+    return 2.0 * ramp(vp)
+
+
+def check_against_simulator(v: float, a: float, j: float) -> float:
+    """Largest |closed form − simulator profile duration| over a spread of distances (s)."""
+    from axiscal.daemon.sim.profile import point_to_point
+
+    worst = 0.0
+    for d in (0.001, 0.1, 1.0, 5.0, 17.0, 50.0, 153.0, 1000.0):
+        worst = max(worst, abs(scurve_time(d, v, a, j) - point_to_point(0.0, d, v, a, a, j).duration))
+    return worst
+
+
+@dataclass
+class Bound:
+    moves: int
+    captures: int
+    motion_s: float
+    settle_s: float
+    dwell_s: float
+    distances: list[float] = field(default_factory=list)
+
+    @property
+    def total_s(self) -> float:
+        return self.motion_s + self.settle_s + self.dwell_s
+
+
+def move_distances(program: TestProgram, start_mm: float) -> list[float]:
+    """Every move the runner makes: the datum approach (start → below the datum → datum), then the
+    plan from its first capture on (the plan's own leading moves to the datum side are what the
+    datum approach already did; the runner starts the plan at its first capture)."""
+    targets = resolve_targets(program)
+    lo = targets[0] - program.overrun_mm
+    plan = build_plan(program, targets)
+    first = next(i for i, m in enumerate(plan) if m.capture)
+    path = [start_mm, lo, targets[0]] + [m.position_mm for m in plan[first:]]
+    return [abs(b - a) for a, b in zip(path, path[1:]) if abs(b - a) > 0.0]
+
+
+def lower_bound(program: TestProgram, start_mm: float) -> Bound:
+    m = program.motion
+    if m.deceleration_mm_s2 not in (None, m.acceleration_mm_s2):
+        raise SystemExit("the closed form assumes deceleration = acceleration")
+    dist = move_distances(program, start_mm)
+    n_cap = len(captures(build_plan(program, resolve_targets(program))))
+    cap = program.capture
+    settle = cap.settle_s * (n_cap + (1 if program.interferometer.zero_at_datum else 0))
+    dwell = (cap.dwell_s if isinstance(cap, DwellCapture) else cap.min_time_s) * n_cap
+    motion = sum(scurve_time(d, m.velocity_mm_s, m.acceleration_mm_s2, m.jerk_mm_s3) for d in dist)
+    return Bound(moves=len(dist), captures=n_cap, motion_s=motion, settle_s=settle, dwell_s=dwell, distances=dist)
+
+
+def servo_settle_s(program: TestProgram, bound: Bound, cfg) -> float:
+    """Time the SIMULATED servo needs after each profile to be in position (part of 'overhead' here).
+
+    Mirrors ``SimAxis._settle_duration``: the oscillation excited by the peak acceleration
+    decays into a quarter of the in-position window, then the controller's settle time.
+    """
+    from axiscal.daemon.sim.profile import point_to_point
+
+    model = cfg.simulator.axis
+    m = program.motion
+    sig = model.settle_damping * 2 * math.pi * model.settle_frequency_hz
+    tol = 0.25 * model.in_position_window_mm
+    total = 0.0
+    for d in bound.distances:
+        _, amax = point_to_point(0.0, d, m.velocity_mm_s, m.acceleration_mm_s2, m.acceleration_mm_s2, m.jerk_mm_s3).max_abs()
+        amp = model.settle_amplitude_um_per_m_s2 * 1e-3 * (amax * 1e-3)
+        total += (math.log(amp / tol) / sig if amp > tol else 0.0) + model.settle_time_s
+    return total
+
+
+# ---- one measured run ----------------------------------------------------------------------
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Measured:
+    start: RunStart
+    stop: RunStop
+    points: list[CapturedPoint]
+    wall_s: float  # submit sent → RunStop received by a bus client (real seconds)
+    start_mm: float  # axis position when the run began (after homing)
+    timing: object
+
+    @property
+    def cycle_s(self) -> float:
+        """RunStart → RunStop on the daemon's clock (simulated seconds)."""
+        return self.stop.time - self.start.time
+
+
+async def run_program(program: TestProgram, time_scale: float, data_dir: Path, seed: int | None = None) -> Measured:
+    """One job on a fresh in-process daemon (simulated cell, homed first so the run is the test only)."""
+    port = free_port()
+    cfg = default_config()
+    sim = cfg.simulator if seed is None else msgspec.structs.replace(cfg.simulator, seed=seed)
+    cfg = msgspec.structs.replace(
+        cfg, data_dir=str(data_dir), time_scale=time_scale, simulator=sim,
+        axes={"X": SimAxisConfig(home_on_start=False)},
+        zenoh=msgspec.structs.replace(cfg.zenoh, listen=[f"tcp/127.0.0.1:{port}"], connect=[], multicast_scouting=False),
+    )
+    cell = build_cell(cfg)
+    daemon = Daemon(cfg, cell=cell)
+    await daemon.start()
+    await cell.motion["X"].enable()
+    await cell.motion["X"].home()
+    start_mm = (await cell.motion["X"].state()).position_mm
+    client = zenoh.open(session_config(connect=[f"tcp/127.0.0.1:{port}"]))
+    loop = asyncio.get_running_loop()
+    done = asyncio.Event()
+    got: dict[str, list] = {"start": [], "stop": [], "points": []}
+    dec = msgspec.msgpack.Decoder(RunEvent)
+
+    def on_event(sample) -> None:
+        ev = dec.decode(sample.payload.to_bytes())
+
+        def handle() -> None:
+            if isinstance(ev, RunStart):
+                got["start"].append(ev)
+            elif isinstance(ev, PointCaptured):
+                got["points"].append(ev.point)
+            elif isinstance(ev, RunStop):
+                got["stop"].append(ev)
+                done.set()
+
+        loop.call_soon_threadsafe(handle)
+
+    sub = client.declare_subscriber(Keys().run_events("*"), zenoh.handlers.Callback(on_event, lambda: None))
+    await asyncio.sleep(0.5)
+    try:
+        req = encode(JobRequest(job=IsoTestJob(program=program), client="bench"))
+        t0 = time.perf_counter()
+        replies = await asyncio.to_thread(
+            lambda: [r.ok.payload.to_bytes() for r in client.get(Keys().jobs_submit(), payload=req, timeout=10) if r.ok])
+        reply = msgspec.msgpack.decode(replies[0], type=SubmitReply)
+        if not isinstance(reply, Accepted):
+            raise SystemExit(f"job rejected: {reply}")
+        await asyncio.wait_for(done.wait(), 3600)
+        wall = time.perf_counter() - t0
+    finally:
+        sub.undeclare()
+        client.close()
+        await daemon.stop()
+    return Measured(start=got["start"][0], stop=got["stop"][0], points=got["points"], wall_s=wall, start_mm=start_mm,
+                    timing=daemon.last_timing)
+
+
+# ---- the table -----------------------------------------------------------------------------
+async def main(n_targets: int, runs: int, dwell: float, settle: float) -> int:
+    full = seed_program()
+    short = seed_program(targets=TargetRange(first_mm=10.0, last_mm=163.0, count=n_targets), runs=runs,
+                         capture=DwellCapture(settle_s=settle, dwell_s=dwell, samples=10))
+    m = full.motion
+    err = check_against_simulator(m.velocity_mm_s, m.acceleration_mm_s2, m.jerk_mm_s3)
+    with tempfile.TemporaryDirectory(prefix="axiscal-bench-") as tmp:
+        meas = await run_program(short, 1.0, Path(tmp) / "var")
+    if meas.stop.status != "ok":
+        print(f"run ended {meas.stop.status}: {meas.stop.reason}")
+        return 1
+    cfg = default_config()
+    b_short = lower_bound(short, meas.start_mm)
+    b_full = lower_bound(full, meas.start_mm)
+    servo_short = servo_settle_s(short, b_short, cfg)
+    servo_full = servo_settle_s(full, b_full, cfg)
+    over_wall = (meas.wall_s - b_short.total_s) / b_short.moves
+    over_cycle = (meas.cycle_s - b_short.total_s) / b_short.moves
+    pred_full_wall = b_full.total_s + over_wall * b_full.moves
+    pred_full_cycle = b_full.total_s + over_cycle * b_full.moves
+
+    print("Cycle time vs. kinematic + settle + dwell lower bound (simulated cell, time scale 1, in-process daemon)")
+    print(f"motion: {m.velocity_mm_s:g} mm/s, {m.acceleration_mm_s2:g} mm/s², {m.jerk_mm_s3:g} mm/s³; "
+          f"S-curve closed form vs daemon/sim/profile.py: max |Δt| = {err * 1e6:.2f} µs")
+    print()
+    head = (f"{'program':<34}{'moves':>6}{'caps':>6}{'motion s':>10}{'settle s':>10}{'dwell s':>9}{'bound s':>10}"
+            f"{'cycle s':>10}{'wall s':>9}{'ratio':>8}")
+    print(head)
+    print("-" * len(head))
+    label_s = f"{n_targets}×{runs} pendulum, dwell {dwell:g} s (meas.)"
+    print(f"{label_s:<34}{b_short.moves:>6}{b_short.captures:>6}{b_short.motion_s:>10.3f}{b_short.settle_s:>10.3f}"
+          f"{b_short.dwell_s:>9.3f}{b_short.total_s:>10.3f}{meas.cycle_s:>10.3f}{meas.wall_s:>9.3f}"
+          f"{meas.wall_s / b_short.total_s:>8.4f}")
+    label_f = "10×5 pendulum, dwell 6 s (extrap.)"
+    print(f"{label_f:<34}{b_full.moves:>6}{b_full.captures:>6}{b_full.motion_s:>10.3f}{b_full.settle_s:>10.3f}"
+          f"{b_full.dwell_s:>9.3f}{b_full.total_s:>10.3f}{pred_full_cycle:>10.3f}{pred_full_wall:>9.3f}"
+          f"{pred_full_wall / b_full.total_s:>8.4f}")
+    print()
+    print(f"overhead per move (wall − bound)/moves: {over_wall * 1e3:.1f} ms "
+          f"(RunStart→RunStop: {over_cycle * 1e3:.1f} ms), of which the simulated servo's settling into the "
+          f"in-position window is {servo_short / b_short.moves * 1e3:.1f} ms")
+    print(f"runner's own clock: motion {meas.timing.motion_s:.3f} s (bound {b_short.motion_s:.3f} s), "
+          f"settle {meas.timing.settle_s:.3f} s, dwell {meas.timing.dwell_s:.3f} s")
+    print(f"assumption: the full program has the same overhead per move "
+          f"({b_full.moves} moves → +{over_wall * b_full.moves:.2f} s; servo settling alone {servo_full:.2f} s)")
+    ratio = pred_full_wall / b_full.total_s
+    print(f"full-program ratio (extrapolated, wall): {ratio:.4f} — target ≤ 1.01: {'met' if ratio <= 1.01 else 'MISSED'}")
+    return 0
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--targets", type=int, default=3, help="targets of the shortened program (10…163 mm)")
+    ap.add_argument("--runs", type=int, default=2)
+    ap.add_argument("--dwell", type=float, default=1.0, help="dwell of the shortened program, s")
+    ap.add_argument("--settle", type=float, default=0.5, help="settle of both programs' captures, s (seed: 0.5)")
+    a = ap.parse_args()
+    sys.exit(asyncio.run(main(a.targets, a.runs, a.dwell, a.settle)))
