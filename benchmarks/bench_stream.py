@@ -11,9 +11,14 @@ no job — as a viewer would watch it. A subscriber in this process counts every
   clock; includes the wait for the batch's last sample to exist, 0–10 ms by design);
 * daemon CPU: psutil ``cpu_times`` of the daemon process over the window, in % of one core.
 
+With ``--with-job`` a short ISO test (3 targets × 2 runs, pendulum, 0.5 s dwells) runs on
+the daemon during the window, so the CPU includes the runner, journal and events. The
+capture's own reads draw batches from the same instrument counter, so ``seq`` then skips
+by design: in that mode only ``first_index`` continuity counts as loss.
+
 Targets (issue 8): 0 samples lost, daemon CPU ≤ 10 % of a core.
 
-    python benchmarks/bench_stream.py [--seconds 20]
+    python benchmarks/bench_stream.py [--seconds 20] [--with-job]
 """
 
 from __future__ import annotations
@@ -81,7 +86,19 @@ def pct(values: list[float], q: float) -> float:
     return values[min(len(values) - 1, int(q / 100 * len(values)))] if values else float("nan")
 
 
-def run(seconds: float) -> dict:
+def submit_short_job(session: zenoh.Session) -> None:
+    """A short test at time scale 1 that keeps the runner busy through the window."""
+    from axiscal.schemas import Accepted, DwellCapture, IsoTestJob, JobRequest, SubmitReply, TargetRange, TestProgram, encode
+
+    program = TestProgram(targets=TargetRange(first_mm=10.0, last_mm=163.0, count=3), runs=2, sequence="pendulum",
+                          capture=DwellCapture(settle_s=0.2, dwell_s=0.5, samples=10))
+    req = encode(JobRequest(job=IsoTestJob(program=program), client="bench"))
+    replies = [r.ok.payload.to_bytes() for r in session.get(Keys().jobs_submit(), payload=req, timeout=10) if r.ok]
+    reply = msgspec.msgpack.decode(replies[0], type=SubmitReply)
+    assert isinstance(reply, Accepted), reply
+
+
+def run(seconds: float, with_job: bool = False) -> dict:
     port = free_port()
     with tempfile.TemporaryDirectory() as tmp:
         cfg = default_config()
@@ -109,6 +126,8 @@ def run(seconds: float) -> dict:
             while counter.last_seq is None:  # the stream reached us
                 assert time.monotonic() < deadline, "no sample batch within 30 s"
                 time.sleep(0.05)
+            if with_job:
+                submit_short_job(session)
             time.sleep(2.0)  # warm-up: imports done, telemetry loops settled
             p = psutil.Process(proc.pid)
             with counter.lock:
@@ -131,7 +150,8 @@ def run(seconds: float) -> dict:
         "batches": counter.batches,
         "samples": counter.samples,
         "rate_hz": counter.samples / wall,
-        "lost_batches": counter.seq_gaps,
+        "lost_batches": 0 if with_job else counter.seq_gaps,
+        "seq_skips": counter.seq_gaps,
         "lost_samples": counter.index_gap_samples,
         "cpu_pct": cpu,
         "p50_ms": statistics.median(counter.latency_ms) if counter.latency_ms else float("nan"),
@@ -151,13 +171,17 @@ def _no_nones(value):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="measurement window (default 20 s)")
+    ap.add_argument("--with-job", action="store_true", help="run a short ISO test on the daemon during the window")
     args = ap.parse_args(argv)
-    r = run(args.seconds)
-    print(f"## 10 kHz x 3-channel stream ({r['seconds']:.1f} s window, daemon idle, time scale 1)")
+    r = run(args.seconds, args.with_job)
+    what = "a 3 x 2 ISO test running" if args.with_job else "daemon idle"
+    print(f"## 10 kHz x 3-channel stream ({r['seconds']:.1f} s window, {what}, time scale 1)")
     print()
     print("| samples received | rate (Hz) | batches lost (seq gaps) | samples lost (first_index gaps) | daemon CPU (% of a core) | latency p50 (ms) | p99 (ms) | max (ms) |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     print(f"| {r['samples']} | {r['rate_hz']:.0f} | {r['lost_batches']} | {r['lost_samples']} | {r['cpu_pct']:.1f} | {r['p50_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} |")
+    if args.with_job:
+        print(f"\n(seq skipped {r['seq_skips']} batch numbers: the capture's own reads, not stream batches)")
     print()
     ok = r["lost_samples"] == 0 and r["lost_batches"] == 0 and r["cpu_pct"] <= 10.0
     print(f"targets: 0 samples lost, CPU <= 10 % of a core -> {'met' if ok else 'MISSED'}")
