@@ -99,9 +99,10 @@ def parse_int(text: str) -> int:
 
 
 # --- controller error numbers -------------------------------------------------------------
-# Texts of the numbers our driver and emulator use. 1035/1064/2033/3091 are the numbers
-# and texts documented publicly for SPiiPlus (ACSpy's error table); the others are the
-# emulator's picks in the controller's ranges (1xxx syntax, 3xxx runtime, 5xxx motion).
+# Texts for the protocol-level refusals. 1035/1064/2033/3091 are numbers and texts
+# documented publicly for SPiiPlus (ACSpy's error table); the others are the emulator's
+# picks in the controller's ranges (1xxx syntax, 3xxx runtime). Motion refusals are
+# numbered by the simulator (``axiscal.daemon.sim.errors``).
 ERROR_TEXTS: dict[int, str] = {
     1002: "Unrecognized command",
     1010: "Syntax error",
@@ -112,16 +113,6 @@ ERROR_TEXTS: dict[int, str] = {
     3018: "Buffer is not compiled",
     3019: "Buffer is running",
     3022: "Label is not found",
-    3100: "Motor is disabled",
-    3101: "Motor is moving",
-    3102: "Value is out of range",
-    5023: "Soft right limit",
-    5024: "Soft left limit",
-    5021: "Right limit",
-    5022: "Left limit",
-    5010: "Drive alarm",
-    5041: "Position error",
-    5042: "Critical position error",
 }
 
 # bits of PST(n), the program-state word of buffer n
