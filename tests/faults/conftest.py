@@ -7,7 +7,8 @@ import sys
 
 import pytest
 
-sys.path.insert(0, os.path.dirname(__file__))
+if os.path.dirname(__file__) not in sys.path:
+    sys.path.append(os.path.dirname(__file__))  # appended: never shadow another folder's conftest/helpers
 
 from fault_harness import BACKENDS  # noqa: E402
 

@@ -21,7 +21,9 @@ import time
 import psutil
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "faults"))
+_FAULTS = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", "faults"))
+if _FAULTS not in sys.path:
+    sys.path.append(_FAULTS)  # appended: never shadow another folder's conftest/helpers
 
 from axiscal.daemon.journal import run_dir  # noqa: E402
 from axiscal.evaluation.report import read_manifest  # noqa: E402
