@@ -80,28 +80,31 @@ async def test_long_beam_interruption_pauses_then_resumes_from_the_planned_side(
 
 
 async def test_beam_out_until_a_client_resumes(backend_kind, tmp_path, port):
-    """The beam stays out (no signal to wait for): paused until a client says resume."""
+    """The beam stays out (no signal to wait for): only a client's resume goes on. It re-approaches
+    from the planned side and tries again — still no beam, so it pauses again; once the beam path
+    is clear the run resumes by itself and finishes."""
     async with FaultCell(backend_kind, tmp_path, port) as fc:
         from axiscal.schemas import IsoTestJob
 
         program = short_program()
-        fc.backend.at_capture_read(mid_capture(2), lambda: fc.backend.beam_loss(1e6))
+        fc.backend.at_capture_read(mid_capture(2), lambda: fc.backend.beam_loss(1e6))  # seq 2: up at 80 mm
         job_id = await fc.client.submit(IsoTestJob(program=program))
         await fc.recorder.wait(lambda: bool(fc.recorder.of(Paused)), timeout=30, what="the pause")
-        info = await fc.client.job(job_id)
-        assert info.state == "paused"
+        assert (await fc.client.job(job_id)).state == "paused"
         await fc.backend.wait_still()
-        standing = fc.backend.position()
+        assert fc.backend.position() == 80.0
         moves = len(fc.backend.accepted_moves)
-        assert standing == 80.0
-        fc.backend.ifm.clear_faults()  # the operator clears the beam path, then resumes
-        await fc.client.resume(job_id)
+        await fc.client.resume(job_id)  # the beam is still out: a client's decision
+        await fc.recorder.wait(lambda: len(fc.recorder.of(Paused)) >= 2, timeout=30, what="the second pause")
+        first_resume = fc.recorder.of(Resumed)[0]
+        assert "client" in first_resume.reason
+        again = [m.target for m in fc.backend.accepted_moves[moves:]]
+        assert len(again) >= 2 and again[-1] == 80.0 and again[-2] < 80.0, f"re-approach not from below: {again}"
+        fc.backend.ifm.clear_faults()  # the beam path is clear: the run resumes by itself
         info = await fc.client.wait(job_id, timeout_s=30)
         stop = await fc.recorder.wait_stop(info.run_id)
         await _finished_ok(fc, info, stop, program)
-        (resumed,) = fc.recorder.of(Resumed)
-        assert "client" in resumed.reason or "signal" in resumed.reason.lower()
-        assert len(fc.backend.accepted_moves) > moves
+        assert "signal" in fc.recorder.of(Resumed)[-1].reason.lower()
 
 
 async def test_sensor_spike_is_on_record(backend_kind, tmp_path, port):
