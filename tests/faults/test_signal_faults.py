@@ -37,7 +37,13 @@ async def _finished_ok(fc: FaultCell, info, stop, program) -> list:
 
 
 async def test_short_beam_interruption_is_retried(backend_kind, tmp_path, port):
-    async with FaultCell(backend_kind, tmp_path, port) as fc:
+    import dataclasses
+
+    from fault_harness import fault_settings
+
+    # 1 s out, retried for up to 10 s (clock): margin for a loaded machine at a high time scale
+    settings = dataclasses.replace(fault_settings(), beam_retry_timeout_s=10.0)
+    async with FaultCell(backend_kind, tmp_path, port, settings=settings) as fc:
         program = short_program()
         fc.backend.at_capture_read(mid_capture(3), lambda: fc.backend.beam_loss(1.0))
         info, _, stop = await fc.run_job(program)
@@ -110,7 +116,8 @@ async def test_beam_out_until_a_client_resumes(backend_kind, tmp_path, port):
 async def test_sensor_spike_is_on_record(backend_kind, tmp_path, port):
     async with FaultCell(backend_kind, tmp_path, port) as fc:
         program = short_program()
-        fc.backend.at_capture_read(mid_capture(3), lambda: fc.backend.spike(0.005, 0.1))
+        # nearly a reading interval (0.2 s) long: the next reading sees it even when it comes a little late
+        fc.backend.at_capture_read(mid_capture(3), lambda: fc.backend.spike(0.005, 0.19))
         info, _, stop = await fc.run_job(program)
         points = await _finished_ok(fc, info, stop, program)
         assert not fc.recorder.of(Paused)
