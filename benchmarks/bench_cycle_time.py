@@ -34,6 +34,7 @@ from pathlib import Path
 import msgspec
 import zenoh
 
+from axiscal.clients.cli.demo import seed_program
 from axiscal.daemon.bus import session_config
 from axiscal.daemon.config import SimAxisConfig, default_config
 from axiscal.daemon.drivers.factory import build_cell
@@ -46,7 +47,6 @@ from axiscal.schemas import (
     IsoTestJob,
     JobRequest,
     Keys,
-    Motion,
     PointCaptured,
     RunEvent,
     RunStart,
@@ -56,20 +56,6 @@ from axiscal.schemas import (
     TestProgram,
     encode,
 )
-
-
-def seed_program(**kw) -> TestProgram:
-    """The seed's program: 10 targets 10…163 mm × 5 runs, pendulum, 6 s dwell, 50 mm/s, 4800 mm/s², 6000 mm/s³."""
-    base = dict(
-        targets=TargetRange(first_mm=10.0, last_mm=163.0, count=10),
-        runs=5,
-        sequence="pendulum",
-        execution="bidirectional",
-        motion=Motion(velocity_mm_s=50.0, acceleration_mm_s2=4800.0, jerk_mm_s3=6000.0),
-        capture=DwellCapture(settle_s=0.5, dwell_s=6.0, samples=10),
-    )
-    base.update(kw)
-    return TestProgram(**base)
 
 
 # ---- the lower bound ---------------------------------------------------------------------

@@ -29,6 +29,7 @@ from pathlib import Path
 import msgspec
 import zenoh
 
+from axiscal.clients.cli.demo import seed_program
 from axiscal.daemon.bus import session_config
 from axiscal.daemon.config import SimAxisConfig, default_config
 from axiscal.daemon.drivers.factory import build_cell
@@ -45,15 +46,9 @@ from axiscal.schemas import (
     RunStop,
     StabilityCapture,
     SubmitReply,
-    TargetRange,
     TestProgram,
     encode,
 )
-
-
-def seed_program(capture) -> TestProgram:
-    return TestProgram(targets=TargetRange(first_mm=10.0, last_mm=163.0, count=10), runs=5, sequence="pendulum",
-                       execution="bidirectional", capture=capture)
 
 
 def free_port() -> int:
@@ -101,8 +96,8 @@ async def run_once(program: TestProgram, time_scale: float, seed: int) -> tuple[
 
 
 async def main(time_scale: float, window_um: float, min_time_s: float, seed: int) -> int:
-    fixed = seed_program(DwellCapture(settle_s=0.5, dwell_s=6.0, samples=10))
-    stable = seed_program(StabilityCapture(settle_s=0.0, window_um=window_um, min_time_s=min_time_s, timeout_s=6.0, samples=10))
+    fixed = seed_program(capture=DwellCapture(settle_s=0.5, dwell_s=6.0, samples=10))
+    stable = seed_program(capture=StabilityCapture(settle_s=0.0, window_um=window_um, min_time_s=min_time_s, timeout_s=6.0, samples=10))
     rows = []
     for label, program in (("fixed dwell 0.5 s + 6 s, 10 readings", fixed),
                            (f"stability {window_um:g} µm over {min_time_s:g} s (timeout 6 s)", stable)):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
 import signal
 import socket
 import subprocess
@@ -19,6 +18,7 @@ import time
 from pathlib import Path
 
 import click
+import msgspec
 
 from axiscal.schemas import (
     DwellCapture,
@@ -55,6 +55,12 @@ SEED_JOB = IsoTestJob(
     )
 )
 
+
+
+
+def seed_program(**changes) -> TestProgram:
+    """The seed's program with some fields changed (benchmarks shorten it or swap the capture)."""
+    return msgspec.structs.replace(SEED_JOB.program, **changes)
 
 
 def _free_port() -> int:
