@@ -113,7 +113,7 @@ def publisher(mode: str, port: int, seconds: float) -> None:
         inst = build_instruments(sim_config(Path(tmp), port, 1.0, clock="scaled"))
     drv = inst.interferometer
     ifm = drv.ifm
-    stream_block = getattr(drv, "_stream_block", ifm.samples_k)  # a driver computing batch by batch: samples_k
+    stream_block = getattr(drv, "_stream_block", lambda k0, n: ifm.samples_k(k0 + np.arange(n)))  # a driver computing batch by batch
     session = zenoh.open(session_config([f"tcp/127.0.0.1:{port}"]))
     pub = session.declare_publisher(Keys().ifm_samples(), encoding=MSGPACK)  # as bus.Bus.publisher declares it
     n = int(seconds * ifm.sample_rate_hz / BATCH)
@@ -140,7 +140,7 @@ def publisher(mode: str, port: int, seconds: float) -> None:
         elif mode == "msgspec":
             pub.put(encode(struct(i, blocks[i])))
         else:  # the simulator's work for the daemon's telemetry: the batch (as the driver's stream makes it), the axis state, the environment
-            stream_block(k)
+            stream_block(int(k[0]), BATCH)  # the samples only: their encoding is the stream's work
             if i % axis_every == 0:
                 loop.run_until_complete(motion.state())
             if i % env_every == 0:

@@ -151,6 +151,10 @@ class Pub:
     def put(self, msg: Any) -> None:
         self._pub.put(encode(msg))
 
+    def put_payload(self, data: bytes) -> None:
+        """A message already encoded as :meth:`put` would (``bus.samples.SampleArrays.payload``)."""
+        self._pub.put(data)
+
 
 # session_config, QueryError, Request, BusError and wants_json stay importable from here (the step-1 path)
 __all__ = ["Bus", "BusError", "Pub", "QueryError", "Request", "session_config", "wants_json"]

@@ -18,6 +18,7 @@ from axiscal.schemas.common import clip
 
 from .aio import cancel_all
 from axiscal.bus import Bus
+from axiscal.bus.samples import SampleArrays
 from .clock import Clock
 from .drivers.base import ConnectionLost, DriverError, Interferometer, MotionController
 
@@ -174,7 +175,10 @@ class Telemetry:
                 else:
                     async for b in self.ifm.samples():
                         trouble.ok()
-                        pub.put(b)
+                        if isinstance(b, SampleArrays):  # numpy rows: their payload is written from the arrays
+                            pub.put_payload(b.payload())
+                        else:
+                            pub.put(b)
                     await asyncio.sleep(1.0)  # stream ended (device closed): try again later
             except asyncio.CancelledError:
                 raise

@@ -12,6 +12,7 @@ from typing import Protocol, runtime_checkable
 
 # the motion vocabulary (axiscal.daemon.motion) is part of the driver interface: importable from here too
 from axiscal.daemon.motion import MOTION_FIELDS, Bound, Fault, MotionLimits, MotorStatus, tighter  # noqa: F401
+from axiscal.bus.samples import SampleArrays
 from axiscal.schemas import DeviceIdentity, EnvReading, SampleBatch
 
 
@@ -126,8 +127,9 @@ class Interferometer(Protocol):
     async def zero(self) -> None:
         """Set all channels to zero at the current position."""
         ...
-    def samples(self) -> AsyncIterator[SampleBatch]:
-        """Endless stream of sample batches (mm, as the instrument reports them) until closed."""
+    def samples(self) -> AsyncIterator[SampleBatch | SampleArrays]:
+        """Endless stream of sample batches (mm, as the instrument reports them) until closed;
+        a driver that computes them as numpy arrays yields :class:`SampleArrays` (same payload)."""
         ...
     async def read(self, n: int = 1) -> SampleBatch:
         """The next ``n`` samples (blocking until they exist)."""

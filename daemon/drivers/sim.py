@@ -14,11 +14,12 @@ from collections.abc import AsyncIterator
 
 import numpy as np
 
+from axiscal.bus.samples import SampleArrays, SampleRows
 from axiscal.controllers.grid import TableError, resample_equidistant
 from axiscal.daemon.clock import Clock
 from axiscal.daemon.sim.axis import SimAxis
 from axiscal.daemon.sim.errors import SimCommandError
-from axiscal.daemon.sim.interferometer import SampleBlock, SimInterferometer
+from axiscal.daemon.sim.interferometer import SimInterferometer
 from axiscal.schemas import DeviceIdentity, EnvReading, SampleBatch
 from axiscal.schemas.errormap_state import ErrorMapState
 
@@ -302,7 +303,7 @@ class SimInterferometerDriver(_Faultable):
         self.sample_rate_hz = ifm.sample_rate_hz / self.decimation
         self._seq = 0
         self._last_read_k = -(2**62)
-        self._ahead: tuple[tuple, int, SampleBlock] | None = None  # (inputs key, first index, block): _stream_block
+        self._ahead: tuple[tuple, int, SampleRows] | None = None  # (inputs key, first index, block): _stream_block
 
     def interrupt_beam(self, duration_s: float) -> None:
         self.ifm.interrupt_beam(duration_s)
@@ -326,8 +327,8 @@ class SimInterferometerDriver(_Faultable):
         await self._gate()
         self.ifm.zero()
 
-    def _batch(self, k: np.ndarray, block: SampleBlock | None = None) -> SampleBatch:
-        b = self.ifm.samples_k(k) if block is None else block
+    def _batch(self, k: np.ndarray) -> SampleBatch:
+        b = self.ifm.samples_k(k)
         self._seq += 1
         return SampleBatch(
             seq=self._seq,
@@ -352,7 +353,7 @@ class SimInterferometerDriver(_Faultable):
         k = self.ifm.index_at(t)
         return -(-k // d) * d
 
-    async def samples(self) -> AsyncIterator[SampleBatch]:
+    async def samples(self) -> AsyncIterator[SampleArrays]:
         """Batches of at least ``batch_size`` samples, each sent once its last sample exists.
 
         The loop wakes up to a millisecond after that (an asyncio timer rounds up to the
@@ -360,44 +361,50 @@ class SimInterferometerDriver(_Faultable):
         that exists by the wake-up — a few more than ``batch_size`` — so its newest sample
         is never older than the wake-up and a subscriber's latency is the send path's, not
         the timer's (issue 16). After a stall, at most :data:`MAX_BATCHES` batches' worth go at once.
+
+        Each batch is a :class:`~axiscal.bus.samples.SampleArrays`: a slice of the block
+        :meth:`_stream_block` computed ahead, its payload written from that block's bytes
+        (no Python float per sample); grid times by float division, as ``time_of`` does.
         """
         await self._gate()
-        d = self.decimation
+        d, rate = self.decimation, self.ifm.sample_rate_hz
         k = self._next_k(self.clock.now())
         while self._connected:
-            await self._wait_until(float(self.ifm.time_of(k + d * (self.batch_size - 1))))
+            await self._wait_until((k + d * (self.batch_size - 1)) / rate)
             now = self.clock.now()
             last = self.ifm.index_at(now)
-            if float(self.ifm.time_of(last)) > now:
+            if last / rate > now:
                 last -= 1  # the newest sample that exists: time <= now
             n = min(max(self.batch_size, (last - k) // d + 1), MAX_BATCHES * self.batch_size)
-            ks = k + d * np.arange(n, dtype=np.int64)
-            yield self._batch(ks, self._stream_block(ks))
-            k = int(ks[-1]) + d
+            rows, start = self._stream_block(k, n)
+            self._seq += 1
+            yield SampleArrays(self._seq, k, rows, start, n)
+            k += d * n
 
-    def _stream_block(self, ks: np.ndarray) -> SampleBlock:
-        """The stream's samples ``ks``, from a block computed :data:`AHEAD_BATCHES` batches at a
-        time: one numpy pass per ~100 ms instead of one per batch (issue 16: the simulator's
-        per-call overhead, not its arithmetic, was most of the stream's CPU).
+    def _stream_block(self, k: int, n: int) -> tuple[SampleRows, int]:
+        """The block holding the stream's ``n`` samples from grid index ``k`` (every
+        ``decimation``-th), and where they start in it. A block is computed
+        :data:`AHEAD_BATCHES` batches at a time: one numpy pass per ~100 ms instead of one per
+        batch (issue 16: the simulator's per-call overhead, not its arithmetic, was most of
+        the stream's CPU), and encoded once (bus/samples.py).
 
         The same numbers as computing each batch when it is due: a block is used only while
         :meth:`SimInterferometer.inputs_key` is unchanged (no command, zero or fault window
         since) and reaches no further than the axis's next scheduled event.
         """
         key, d, ahead = self.ifm.inputs_key(), self.decimation, self._ahead
-        if ahead is not None and ahead[0] == key:
-            i = (int(ks[0]) - ahead[1]) // d
-            if int(ks[0]) >= ahead[1] and (int(ks[0]) - ahead[1]) % d == 0 and i + ks.size <= len(ahead[2]):
-                b = ahead[2]
-                return SampleBlock(*(getattr(b, f)[i:i + ks.size] for f in ("k", "t", "ch1", "ch2", "ch3", "status")))
-        m = AHEAD_BATCHES * self.batch_size
-        kk = int(ks[0]) + d * np.arange(max(ks.size, m), dtype=np.int64)
+        if ahead is not None and ahead[0] == key and k >= ahead[1] and (k - ahead[1]) % d == 0:
+            i = (k - ahead[1]) // d
+            if i + n <= len(ahead[2]):
+                return ahead[2], i
+        kk = k + d * np.arange(max(n, AHEAD_BATCHES * self.batch_size), dtype=np.int64)
         fixed = self.ifm.fixed_before()
         if math.isfinite(fixed):
-            kk = kk[: max(ks.size, int(np.searchsorted(self.ifm.time_of(kk), fixed)))]
-        block = self.ifm.samples_k(kk)
-        self._ahead = (self.ifm.inputs_key(), int(ks[0]), block)
-        return block if kk.size == ks.size else SampleBlock(*(getattr(block, f)[: ks.size] for f in ("k", "t", "ch1", "ch2", "ch3", "status")))
+            kk = kk[: max(n, int(np.searchsorted(self.ifm.time_of(kk), fixed)))]
+        b = self.ifm.samples_k(kk)
+        rows = SampleRows(b.t, b.ch1, b.ch2, b.ch3, b.status)
+        self._ahead = (self.ifm.inputs_key(), k, rows)
+        return rows, 0
 
     async def read(self, n: int = 1) -> SampleBatch:
         """The next ``n`` samples of the instrument's own grid (the stream's decimation is for

@@ -13,6 +13,7 @@ from axiscal.daemon.config import default_config
 from axiscal.daemon.drivers.factory import build_instruments
 from axiscal.daemon.sim import noise
 from axiscal.daemon.sim.clock import ManualClock
+from axiscal.schemas import SampleBatch, encode
 
 
 def _reference_uniform(seed: int, stream: int, k) -> np.ndarray:
@@ -126,6 +127,9 @@ async def test_the_stream_computes_ahead_yet_every_batch_is_what_it_would_be_whe
         due = compute(k)  # what computing this batch now gives
         for got, want in zip((b.t, b.ch1_mm, b.ch2_mm, b.ch3_mm, b.status), due):
             assert _same_bits(np.asarray(got, dtype=np.float64), np.asarray(want, dtype=np.float64))
+        # and what goes on the bus is the Struct of those samples, byte for byte (written from the block's bytes)
+        assert b.payload() == encode(SampleBatch(seq=b.seq, first_index=b.first_index, t=due.t.tolist(), ch1_mm=due.ch1.tolist(),
+                                                 ch2_mm=due.ch2.tolist(), ch3_mm=due.ch3.tolist(), status=due.status.tolist()))
         n += 1
         if n in events:
             events[n]()
