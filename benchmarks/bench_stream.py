@@ -27,11 +27,22 @@ wall clock). Samples lost: gaps in ``first_index`` (each batch starts where the
 previous ended) and, without a test, in ``seq`` (a capture's own reads draw numbers
 from the same counter, so with a test ``seq`` skips by design).
 
+Latency is measured the same way for every publisher: one subscriber callback of this
+process per publisher (Zenoh's threads), the same definition, the same windows (all at
+once: interleaved in time), batches of 100. One difference is by design: raw Zenoh puts
+each ready batch when its last sample is due, so a late wake-up of that publisher counts
+in its latency; the daemon's batch holds every sample that exists at its wake-up, so its
+newest sample is never older than the wake-up. Raw Zenoh's p99 in the same run is the
+floor of this bus on this machine at this load (the subscriber process and the 2 shared
+cores included); the ratio p99 / raw p99 is printed beside the absolute bound.
+
 The stream's own CPU is the daemon's minus the simulator's (median windows); the
 ratio to raw Zenoh is what issue 16 bounds (≤ 1.5×), with ≤ 10 % of a core for the
 daemon while a test runs and p99 ≤ 2.5 ms. The daemon's remainder still holds the
-encoding and publishing of its axis (20 Hz) and environment (1 Hz) messages and its
-event loop, so the stream's share is, if anything, overstated.
+encoding and publishing of its axis (~20 Hz, polled in the stream's wake-ups) and
+environment (1 Hz) messages and its event loop, so the stream's share is, if anything,
+overstated. The simulator's share is its physics only: ``_stream_block`` computes the
+samples, their encoding (``bus/samples.py``, on first use) is the stream's.
 
     python benchmarks/bench_stream.py [--seconds 4] [--windows 5] [--only raw,daemon] [--sequential]
 """
@@ -306,6 +317,13 @@ def main(argv: list[str] | None = None) -> int:
     if "job" in med:
         print(f"the daemon while the seed test runs: {med['job']:.2f} % of a core (goal <= 10 %)")
         verdicts.append(("<= 10 % of a core while a test runs", med["job"] <= 10.0))
+    if "raw" in results:
+        floor = results["raw"]
+        for m in ("msgspec", "daemon", "job"):
+            if m in results:
+                print(f"{MODES[m]}: latency p50 {results[m]['p50_ms']:.2f} ms = {results[m]['p50_ms'] / floor['p50_ms']:.2f}x raw Zenoh's, "
+                      f"p99 {results[m]['p99_ms']:.2f} ms = {results[m]['p99_ms'] / floor['p99_ms']:.2f}x raw Zenoh's "
+                      f"{floor['p99_ms']:.2f} ms in the same run (the bus's own floor here)")
     for m in ("daemon", "job"):
         if m in results:
             verdicts.append((f"{MODES[m]}: p99 <= 2.5 ms", results[m]["p99_ms"] <= 2.5))

@@ -25,11 +25,17 @@ from .drivers.base import ConnectionLost, DriverError, Interferometer, MotionCon
 log = logging.getLogger("axiscal.daemon.telemetry")
 
 AXIS_PERIOD_S = 0.05
+AXIS_SLACK_S = 0.02  # the axes' own timer, this long after a poll is due, if the stream has not woken it
 ENV_PERIOD_S = 1.0
 RECONNECT_S = 2.0
 CALL_TIMEOUT_S = 2.0
 SAMPLES_PERIOD_S = 0.05  # at a time scale > 1: one small fresh batch per real 50 ms …
 FAST_BATCH = 4  # … of a few samples, so the preview never holds up a capture's own reads
+
+
+def _wake(fut: asyncio.Future) -> None:
+    if not fut.done():
+        fut.set_result(None)
 
 
 class _Trouble:
@@ -78,6 +84,9 @@ class Telemetry:
         self.last_env: EnvReading | None = None
         self.last_state: dict[str, AxisState] = {}
         self._tasks: list[asyncio.Task] = []
+        self._stream_tick = -math.inf  # monotonic time of the real-time stream's last wake-up
+        self._axes_due = math.inf
+        self._axes_wake: asyncio.Future | None = None  # the axes' pause, while the stream may end it
 
     def start(self) -> None:
         loop = asyncio.get_running_loop()
@@ -121,7 +130,32 @@ class Telemetry:
                 )
                 self.last_state[name] = msg
                 pubs[name].put(msg)
-            await asyncio.sleep(max(0.0, AXIS_PERIOD_S - (time.monotonic() - t0)))
+            await self._axes_pause(t0 + AXIS_PERIOD_S)
+
+    async def _axes_pause(self, due: float) -> None:
+        """Until ``due`` (monotonic). While the real-time sample stream flows, the stream's first
+        wake-up after ``due`` ends the pause (:meth:`_axes_tick`), so the poll shares that
+        wake-up instead of one of its own (issue 16: one timer for batch and state); a timer
+        :data:`AXIS_SLACK_S` later covers a stream that stalls."""
+        loop = asyncio.get_running_loop()
+        if loop.time() - self._stream_tick > AXIS_PERIOD_S + AXIS_SLACK_S:  # no stream flowing: a timer of its own
+            await asyncio.sleep(max(0.0, due - time.monotonic()))
+            return
+        fut = loop.create_future()
+        timer = loop.call_at(due + AXIS_SLACK_S, _wake, fut)
+        self._axes_due, self._axes_wake = due, fut
+        try:
+            await fut
+        finally:
+            timer.cancel()
+            self._axes_wake = None
+
+    def _axes_tick(self) -> None:
+        """The real-time stream is awake (after a put): end the axes' pause if it is due."""
+        self._stream_tick = now = time.monotonic()
+        fut = self._axes_wake
+        if fut is not None and now >= self._axes_due:
+            _wake(fut)
 
     async def _env(self) -> None:
         pub = self.bus.publisher(self.keys.ifm_env())
@@ -179,6 +213,7 @@ class Telemetry:
                             pub.put_payload(b.payload())
                         else:
                             pub.put(b)
+                        self._axes_tick()
                     await asyncio.sleep(1.0)  # stream ended (device closed): try again later
             except asyncio.CancelledError:
                 raise

@@ -340,10 +340,16 @@ class SimInterferometerDriver(_Faultable):
             status=b.status.tolist(),
         )
 
+    def _open_at(self, now: float) -> bool:
+        """:meth:`_gate` would pass at ``now`` without waiting (checked without a coroutine)."""
+        return self._connected and not (self._dropped or self._hung) and now < self._drop_at and now < self._hang_at
+
     async def _wait_until(self, t: float) -> None:
         while True:
-            await self._gate()
             now = self.clock.now()
+            if not self._open_at(now):  # the common case costs no coroutine (issue 16: per batch)
+                await self._gate()
+                now = self.clock.now()
             if now >= t:
                 return
             await self.clock.sleep(t - now)
