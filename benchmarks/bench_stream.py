@@ -36,7 +36,10 @@ newest sample is never older than the wake-up. Raw Zenoh's p99 in the same run i
 floor of this bus on this machine at this load (the subscriber process and the 2 shared
 cores included); the ratio p99 / raw p99 is printed beside the absolute bound.
 
-The stream's own CPU is the daemon's minus the simulator's (median windows); the
+The stream's own CPU is the daemon's minus the simulator's calls (median windows): the
+thread CPU the ``sim`` publisher spends inside them, not its whole process — that also
+holds 100 wake-ups a second and an idle Zenoh session, which raw Zenoh's row pays too, so
+subtracting it (as the first measurement did; still printed) flatters the daemon. The
 ratio to raw Zenoh is what issue 16 bounds (≤ 1.5×), with ≤ 10 % of a core for the
 daemon while a test runs and p99 ≤ 2.5 ms. The daemon's remainder still holds the
 encoding and publishing of its axis (~20 Hz, polled in the stream's wake-ups) and
@@ -51,8 +54,11 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import inspect
+import mmap
 import os
 import statistics
+import struct as struct_mod
 import subprocess
 import sys
 import tempfile
@@ -110,8 +116,21 @@ def pct(values: list[float], q: float) -> float:
 # ---------------------------------------------------------------- the comparison publishers (child process)
 
 
-def publisher(mode: str, port: int, seconds: float) -> None:
-    """``raw``/``msgspec``/``sim`` for ``seconds``: the simulated interferometer's batches, each when due."""
+def _coro_result(coro):
+    """A coroutine that never suspends (a simulated driver's call), run without an event loop."""
+    try:
+        coro.send(None)
+    except StopIteration as done:
+        return done.value
+    raise RuntimeError("the simulated call suspended")
+
+
+def publisher(mode: str, port: int, seconds: float, physics_file: str | None = None) -> None:
+    """``raw``/``msgspec``/``sim`` for ``seconds``: the simulated interferometer's batches, each when due.
+
+    ``sim`` adds up the thread CPU of the simulator's calls alone (``time.thread_time`` around
+    them) in ``physics_file`` (8 bytes, memory-mapped: no system call per batch), which the
+    parent reads at each window's edges."""
     from axiscal.bus import session_config
     from axiscal.bus.encoding import MSGPACK
     from axiscal.daemon.drivers.factory import build_instruments
@@ -124,7 +143,13 @@ def publisher(mode: str, port: int, seconds: float) -> None:
         inst = build_instruments(sim_config(Path(tmp), port, 1.0, clock="scaled"))
     drv = inst.interferometer
     ifm = drv.ifm
-    stream_block = getattr(drv, "_stream_block", lambda k0, n: ifm.samples_k(k0 + np.arange(n)))  # a driver computing batch by batch
+    sb = getattr(drv, "_stream_block", None)
+    if sb is None:  # a driver computing batch by batch
+        stream_block = lambda k0, n: ifm.samples_k(k0 + np.arange(n))  # noqa: E731
+    elif len(inspect.signature(sb).parameters) == 1:  # the driver before the block's payload (_stream_block(ks)): "before" runs
+        stream_block = lambda k0, n: sb(k0 + np.arange(n))  # noqa: E731
+    else:
+        stream_block = sb
     session = zenoh.open(session_config([f"tcp/127.0.0.1:{port}"]))
     pub = session.declare_publisher(Keys().ifm_samples(), encoding=MSGPACK)  # as bus.Bus.publisher declares it
     n = int(seconds * ifm.sample_rate_hz / BATCH)
@@ -142,6 +167,8 @@ def publisher(mode: str, port: int, seconds: float) -> None:
     loop.run_until_complete(motion.connect())
     axis_every = round(AXIS_PERIOD_S * ifm.sample_rate_hz / BATCH)
     env_every = round(ENV_PERIOD_S * ifm.sample_rate_hz / BATCH)
+    physics = mmap.mmap(os.open(physics_file, os.O_RDWR), 8) if physics_file else None
+    spent = 0.0
     for i, k in enumerate(ks):
         delay = float(k[-1]) / ifm.sample_rate_hz - time.time()
         if delay > 0:
@@ -151,18 +178,22 @@ def publisher(mode: str, port: int, seconds: float) -> None:
         elif mode == "msgspec":
             pub.put(encode(struct(i, blocks[i])))
         else:  # the simulator's work for the daemon's telemetry: the batch (as the driver's stream makes it), the axis state, the environment
+            t0 = time.thread_time()
             stream_block(int(k[0]), BATCH)  # the samples only: their encoding is the stream's work
             if i % axis_every == 0:
-                loop.run_until_complete(motion.state())
+                _coro_result(motion.state())
             if i % env_every == 0:
                 ifm.environment_reading()
+            spent += time.thread_time() - t0
+            if physics is not None:
+                struct_mod.pack_into("d", physics, 0, spent)
     session.close()
 
 
 # ---------------------------------------------------------------- one measured publisher (this process)
 
 
-def start(mode: str, port: int, tmp: Path, total_s: float) -> subprocess.Popen:
+def start(mode: str, port: int, tmp: Path, total_s: float, physics_file: Path) -> subprocess.Popen:
     if mode in ("daemon", "job"):
         # "scaled": the stream must flow while the cell is idle (a lockstep cell pauses it)
         path = tmp / "cell.toml"
@@ -171,7 +202,8 @@ def start(mode: str, port: int, tmp: Path, total_s: float) -> subprocess.Popen:
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
         cmd += ["daemon", "--config", str(path), "--log-level", "warning"]
     else:
-        cmd = [sys.executable, str(HERE), "--publisher", mode, "--port", str(port), "--seconds", str(total_s)]
+        cmd = [sys.executable, str(HERE), "--publisher", mode, "--port", str(port), "--seconds", str(total_s),
+               "--physics-file", str(physics_file)]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
@@ -192,10 +224,16 @@ class Run:
     def __init__(self, mode: str, tmp: Path, total_s: float) -> None:
         self.mode, self.port, self.counter = mode, free_port(), Counter()
         (tmp / mode).mkdir()
-        self.proc = start(mode, self.port, tmp / mode, total_s)
+        self.physics_file = tmp / mode / "physics"
+        self.physics_file.write_bytes(bytes(8))
+        self.proc = start(mode, self.port, tmp / mode, total_s, self.physics_file)
         self.session: zenoh.Session | None = None
         self.sub = None
         self.cpu: list[float] = []
+        self.physics: list[float] = []  # sim: the simulator's calls alone, % of a core per window
+
+    def physics_s(self) -> float:
+        return struct_mod.unpack("d", self.physics_file.read_bytes())[0]
 
     def connect(self, deadline: float) -> None:
         while self.session is None:
@@ -222,7 +260,7 @@ class Run:
     def result(self, wall: float) -> dict:
         c, lat = self.counter, self.counter.latency_ms
         return {
-            "cpu": self.cpu, "samples": c.samples, "rate_hz": c.samples / wall,
+            "cpu": self.cpu, "physics": self.physics, "samples": c.samples, "rate_hz": c.samples / wall,
             "lost_batches": 0 if self.mode == "job" else c.seq_gaps, "lost_samples": c.index_gap_samples,
             "p50_ms": statistics.median(lat) if lat else float("nan"), "p99_ms": pct(lat, 99),
             "max_ms": max(lat) if lat else float("nan"),
@@ -251,11 +289,12 @@ def measure(modes: list[str], windows: int, seconds: float) -> dict[str, dict]:
                 with r.counter.lock:
                     r.counter.counting = True
             for _ in range(windows):
-                c0, t0 = [p.cpu_times() for p in procs], time.monotonic()
+                c0, s0, t0 = [p.cpu_times() for p in procs], [r.physics_s() for r in runs], time.monotonic()
                 time.sleep(seconds)
-                c1, t1 = [p.cpu_times() for p in procs], time.monotonic()
-                for r, a, b in zip(runs, c0, c1):
+                c1, s1, t1 = [p.cpu_times() for p in procs], [r.physics_s() for r in runs], time.monotonic()
+                for r, a, b, x, y in zip(runs, c0, c1, s0, s1):
                     r.cpu.append((b.user - a.user + b.system - a.system) / (t1 - t0) * 100.0)
+                    r.physics.append((y - x) / (t1 - t0) * 100.0)
             for r in runs:
                 with r.counter.lock:
                     r.counter.counting = False
@@ -278,9 +317,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="run the publishers one after the other (a quiet machine; default: all at once)")
     ap.add_argument("--publisher", choices=("raw", "msgspec", "sim"), help=argparse.SUPPRESS)
     ap.add_argument("--port", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--physics-file", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.publisher:
-        publisher(args.publisher, args.port, args.seconds)
+        publisher(args.publisher, args.port, args.seconds, args.physics_file)
         return 0
     modes = [m for m in MODES if not args.only or m in args.only.split(",")]
     load = os.getloadavg()[0]
@@ -306,9 +346,17 @@ def main(argv: list[str] | None = None) -> int:
     verdicts = []
     if "raw" in med and "msgspec" in med:
         print(f"msgspec-encoded / raw Zenoh: {med['msgspec'] / med['raw']:.2f}x")
+    if "sim" in med:
+        phys = statistics.median(results["sim"]["physics"])
+        print(f"the simulator's calls alone (thread CPU around them): {spread(results['sim']['physics'])} % of a core, "
+              f"of its process's {med['sim']:.2f} % (the rest: its wake-ups and its Zenoh session, which raw Zenoh pays too)")
     if "daemon" in med and "sim" in med:
-        stream = med["daemon"] - med["sim"]
-        line = f"the daemon's stream without the simulator's work: {med['daemon']:.2f} - {med['sim']:.2f} = {stream:.2f} % of a core"
+        loose = med["daemon"] - med["sim"]
+        if "raw" in med:  # as issue 16's first measurement had it: the simulator's whole process subtracted
+            print(f"(the daemon minus the simulator's whole process: {med['daemon']:.2f} - {med['sim']:.2f} = {loose:.2f} % "
+                  f"= {loose / med['raw']:.2f}x raw Zenoh — flatters: raw Zenoh's row holds wake-ups and a session too)")
+        stream = med["daemon"] - phys
+        line = f"the daemon's stream without the simulator's calls: {med['daemon']:.2f} - {phys:.2f} = {stream:.2f} % of a core"
         if "raw" in med:
             ratio = stream / med["raw"]
             line += f" = {ratio:.2f}x raw Zenoh (goal <= 1.5x)"
