@@ -12,12 +12,12 @@ status words beyond a fixint).
 
 Why (issue 16): the daemon wakes every 10 ms for a batch of 100 samples, and on the shared
 2-core machine each wake-up starts with cold caches: the list path — five ``tolist()``
-(500 Python objects), a Struct, msgspec's walk over them — cost ~140 µs of CPU per batch
-measured that way (``tolist`` + encode warm: 8 µs), numpy writing each batch's payload
-~220 µs. So the work is done once per *block*: the simulated driver computes ~10 batches
-of samples at a time, :class:`SampleRows` encodes the block's four float rows and its status
-words in a few numpy passes on first use, and each batch's payload is then its slices of
-those bytes between the keys and array headers, joined (~40 µs cold).
+(500 Python objects), a Struct, msgspec's walk over them — cost ~143 µs of CPU per batch
+measured that way (warm: 8.6 µs), numpy writing each batch's payload ~210 µs. So the work
+is done once per *block*: the simulated driver computes ~10 batches of samples at a time,
+:class:`SampleRows` encodes the block's four float rows and its status words in a few
+numpy passes on first use, and each batch's payload is then its slices of those bytes
+between the keys and array headers, joined (~40 µs cold; benchmarks/NOTES.md).
 """
 
 from __future__ import annotations
