@@ -157,6 +157,43 @@ class Telemetry:
         if fut is not None and now >= self._axes_due:
             _wake(fut)
 
+    async def _samples_on_timer(self, pub, trouble: _Trouble, stream_due, scale: float) -> None:
+        """The real-time stream of a driver that computes its batches on demand
+        (``stream_due``, the simulated interferometer): a chain of loop timers, each putting
+        the batch that is due — one loop iteration per batch, where the driver's async
+        ``samples()`` costs a timer, a future and a task step (issue 16: −0.6 to −0.75 % of a
+        core in bench_stream, same-run A/B). Returns when the driver says its gate is
+        closed (the async stream then raises or waits as the device does); its errors
+        propagate to the caller's handlers."""
+        loop = asyncio.get_running_loop()
+        done = loop.create_future()
+        handle: asyncio.TimerHandle | None = None
+
+        def tick() -> None:
+            nonlocal handle
+            try:
+                batch, wait = stream_due()
+                if batch is not None:
+                    trouble.ok()
+                    pub.put_payload(batch.payload())
+                    self._axes_tick()
+            except Exception as exc:  # noqa: BLE001 - to the caller, as the async stream's would be
+                if not done.done():
+                    done.set_exception(exc)
+                return
+            if wait is None:
+                if not done.done():
+                    done.set_result(None)
+                return
+            handle = loop.call_at(loop.time() + max(0.0, wait) / scale, tick)
+
+        tick()
+        try:
+            await done
+        finally:
+            if handle is not None:
+                handle.cancel()
+
     async def _env(self) -> None:
         pub = self.bus.publisher(self.keys.ifm_env())
         trouble = _Trouble("interferometer environment")
@@ -207,6 +244,9 @@ class Telemetry:
                         pub.put(b)
                         await asyncio.sleep(max(0.0, SAMPLES_PERIOD_S - (time.monotonic() - t0)))
                 else:
+                    due = getattr(self.ifm, "stream_due", None)  # batches computed on demand: our own timer
+                    if due is not None and not lockstep:
+                        await self._samples_on_timer(pub, trouble, due, scale)
                     async for b in self.ifm.samples():
                         trouble.ok()
                         if isinstance(b, SampleArrays):  # numpy rows: their payload is written from the arrays

@@ -302,6 +302,7 @@ class SimInterferometerDriver(_Faultable):
         self.decimation = max(1, int(math.ceil(ifm.sample_rate_hz * scale / max_real_rate_hz)))
         self.sample_rate_hz = ifm.sample_rate_hz / self.decimation
         self._seq = 0
+        self._stream_k: int | None = None  # stream_due's next grid index
         self._last_read_k = -(2**62)
         self._ahead: tuple[tuple, int, SampleRows] | None = None  # (inputs key, first index, block): _stream_block
 
@@ -386,6 +387,34 @@ class SimInterferometerDriver(_Faultable):
             self._seq += 1
             yield SampleArrays(self._seq, k, rows, start, n)
             k += d * n
+
+    def stream_due(self) -> tuple[SampleArrays | None, float | None]:
+        """The stream of :meth:`samples` without a coroutine, for a caller that wakes on its
+        own timer (the daemon's telemetry: one loop iteration per batch instead of a timer,
+        a future and a task step; issue 16): the batch whose last sample exists now (or
+        None, not due yet) and the simulated seconds until the next one is due.
+        ``(None, None)`` when :meth:`_gate` would not pass at once (dropped, hung, closed):
+        then :meth:`samples` takes over, which raises or waits as the device does; the
+        stream starts afresh at the next call."""
+        now = self.clock.now()
+        if not self._open_at(now):
+            self._stream_k = None
+            return None, None
+        d, rate = self.decimation, self.ifm.sample_rate_hz
+        k = self._stream_k
+        if k is None:
+            k = self._stream_k = self._next_k(now)
+        batch = None
+        if (k + d * (self.batch_size - 1)) / rate <= now:  # the same batch samples() sends at this wake-up
+            last = self.ifm.index_at(now)
+            if last / rate > now:
+                last -= 1
+            n = min(max(self.batch_size, (last - k) // d + 1), MAX_BATCHES * self.batch_size)
+            rows, start = self._stream_block(k, n)
+            self._seq += 1
+            batch = SampleArrays(self._seq, k, rows, start, n)
+            k = self._stream_k = k + d * n
+        return batch, (k + d * (self.batch_size - 1)) / rate - now
 
     def _stream_block(self, k: int, n: int) -> tuple[SampleRows, int]:
         """The block holding the stream's ``n`` samples from grid index ``k`` (every

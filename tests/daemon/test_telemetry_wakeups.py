@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import asyncio
 
+import msgspec
+
 from axiscal.bus.samples import SampleArrays
 from axiscal.daemon import telemetry
 from axiscal.daemon.clock import WallClock
 from axiscal.daemon.drivers.base import AxisSnapshot, Fault, MotorStatus
+from axiscal.schemas import SampleBatch
 
 
 class _Pub:
@@ -112,3 +115,44 @@ async def test_without_the_stream_the_axis_keeps_its_own_timer(monkeypatch) -> N
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
+
+
+async def test_the_simulated_real_time_stream_runs_on_the_telemetry_s_own_timer() -> None:
+    """A driver with ``stream_due`` (the simulated interferometer) is streamed by a chain of
+    loop timers, not its async ``samples()`` (issue 16: one loop iteration per batch);
+    the batches are contiguous."""
+    from axiscal.daemon.clock import ScaledClock
+    from axiscal.daemon.config import default_config
+    from axiscal.daemon.drivers.factory import build_instruments
+
+    clock = ScaledClock(1.0)
+    cell = build_instruments(default_config(), clock)
+    drv = cell.interferometer
+    await drv.connect()
+
+    def no_generator():
+        raise AssertionError("the async samples() stream was used")
+
+    drv.samples = no_generator  # type: ignore[method-assign]
+    got: list = []
+    five = asyncio.Event()
+
+    class _Collect:
+        def put_payload(self, data: bytes) -> None:
+            got.append(msgspec.msgpack.decode(data, type=SampleBatch))
+            if len(got) == 5:
+                five.set()
+
+    class _OneBus:
+        def publisher(self, _key):
+            return _Collect()
+
+    t = telemetry.Telemetry(_OneBus(), _Keys(), clock, {}, drv)  # type: ignore[arg-type]
+    task = asyncio.get_running_loop().create_task(t._samples())
+    try:
+        await asyncio.wait_for(five.wait(), 20)
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+    for a, b in zip(got, got[1:]):
+        assert b.first_index == a.first_index + len(a.t) and b.seq == a.seq + 1

@@ -160,3 +160,32 @@ async def test_a_block_ends_before_the_axis_s_next_scheduled_event():
     for b in batches:  # the history is final now: recomputing gives what each sample was when due
         want = drv.ifm.samples_k(np.arange(b.first_index, b.first_index + len(b.t), dtype=np.int64))
         assert _same_bits(np.asarray(b.ch2_mm), want.ch2)
+
+
+async def test_stream_due_sends_what_samples_would_contiguously_and_stops_at_a_closed_gate():
+    """The telemetry's own-timer stream (issue 16): each call returns the batch that exists
+    at its wake-up — contiguous, the newest sample never older than the wake-up, the samples
+    as computed when due — and hands over to ``samples()`` when the device is dropped."""
+    clock = _LateClock()
+    cell = build_instruments(default_config(), clock)
+    drv = cell.interferometer
+    await drv.connect()
+    batches = []
+    while len(batches) < 6:
+        b, wait = drv.stream_due()
+        assert wait is not None and wait >= 0 or b is not None
+        if b is None:
+            await clock.sleep(wait)  # 0.6 ms late, like the loop's timer
+            continue
+        now = clock.now()
+        assert b.t[-1] <= now and now - b.t[-1] < 1.0 / drv.sample_rate_hz
+        want = drv.ifm.samples_k(np.arange(b.first_index, b.first_index + b.n, dtype=np.int64))
+        assert b.payload() == encode(SampleBatch(seq=b.seq, first_index=b.first_index, t=want.t.tolist(), ch1_mm=want.ch1.tolist(),
+                                                 ch2_mm=want.ch2.tolist(), ch3_mm=want.ch3.tolist(), status=want.status.tolist()))
+        batches.append(b)
+        await clock.sleep(wait)
+    for a, b in zip(batches, batches[1:]):
+        assert b.first_index == a.first_index + a.n and b.seq == a.seq + 1
+    assert any(b.n > drv.batch_size for b in batches)  # the late wake-ups' extra samples went along
+    drv.drop_connection()
+    assert drv.stream_due() == (None, None)
