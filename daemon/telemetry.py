@@ -1,6 +1,9 @@
 """Continuous publishing: axis state (~20 Hz), environment (~1 Hz), sample batches, log records.
 
-Rates are in real time (what a viewer sees), whatever the simulator's time scale. Every
+Rates are in real time (what a viewer sees), whatever the simulator's time scale. At
+time scale 1 the simulated instrument's stream runs on a chain of loop timers (its
+``stream_due``: one loop iteration per batch) and the axis poll shares those wake-ups
+(issue 16; benchmarks/NOTES.md has the measurements). Every
 loop survives device errors: it logs once per kind of trouble, tries to reconnect a
 lost device every few seconds, and goes on — a viewer sees the gap, the daemon stays up.
 """

@@ -129,7 +129,10 @@ class Interferometer(Protocol):
         ...
     def samples(self) -> AsyncIterator[SampleBatch | SampleArrays]:
         """Endless stream of sample batches (mm, as the instrument reports them) until closed;
-        a driver that computes them as numpy arrays yields :class:`SampleArrays` (same payload)."""
+        a driver that computes them as numpy arrays yields :class:`SampleArrays` (same payload).
+        Optional: ``stream_due() -> (batch | None, seconds until the next | None)``, the same
+        stream without a coroutine (the simulated driver), which the telemetry then runs on
+        its own loop timers."""
         ...
     async def read(self, n: int = 1) -> SampleBatch:
         """The next ``n`` samples (blocking until they exist)."""
