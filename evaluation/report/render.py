@@ -1,16 +1,19 @@
 """HTML from the jinja2 template, PDF from the HTML with WeasyPrint.
 
 The HTML is self-contained but for the plot images, which it names relative to the run
-directory (``plot-*.png``), so ``report.html`` opens in a browser straight from there and
-WeasyPrint resolves the same names with ``base_url`` = the directory.
+directory (``plot-*.png``), so ``report.html`` opens in a browser straight from there;
+WeasyPrint gets the same names served from memory under a fixed base URL (``_fetcher``),
+so the PDF does not depend on where the run directory is.
 """
 
 from __future__ import annotations
 
 import base64
+import gc
 import os
 import re
 import threading
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -50,11 +53,17 @@ def render_html(context: dict[str, Any]) -> str:
 
 _IMG = re.compile(r'src="([A-Za-z0-9_.\-]+\.png)"')
 
+#: The base URL the certificate's relative image names resolve against: a name under the
+#: reserved ``.invalid`` domain (RFC 6761 §6.4), never fetched — :class:`_RunFiles` answers it
+#: from memory. A fixed base keeps the PDF bytes independent of where the run directory is
+#: (WeasyPrint names an embedded image after a hash of its URL).
+BASE_URL = "https://certificate.axiscal.invalid/"
+
 
 def inline_images(html: str, base_dir: str | os.PathLike[str]) -> str:
-    """The plots as ``data:`` URIs. WeasyPrint names an image after a hash of its URL, so
-    with file URLs the PDF would depend on where the run directory is; inlined, the same
-    run gives the same PDF bytes wherever it is rendered."""
+    """The plots as ``data:`` URIs (the fallback for a WeasyPrint without ``URLFetcher``,
+    before v66): the same location-independent PDF, but WeasyPrint then parses and
+    hashes every image's base64 text."""
     base = Path(base_dir)
 
     def sub(m: re.Match) -> str:
@@ -62,6 +71,25 @@ def inline_images(html: str, base_dir: str | os.PathLike[str]) -> str:
         return f'src="data:image/png;base64,{data}"'
 
     return _IMG.sub(sub, html)
+
+
+def _fetcher(html: str, base_dir: str | os.PathLike[str]):
+    """A WeasyPrint URL fetcher that serves the document's own images (``src="plot-*.png"``,
+    read from ``base_dir``) from memory and refuses every other URL: a certificate never
+    reads the network or another file. ``URLFetcher`` subclass with its own ``fetch`` (the
+    extension point WeasyPrint's ``urls.URLFetcher`` documents, v66+)."""
+    from weasyprint.urls import URLFetcher, URLFetcherResponse
+
+    base = Path(base_dir)
+    files = {BASE_URL + name: (base / name).read_bytes() for name in dict.fromkeys(_IMG.findall(html))}
+
+    class _RunFiles(URLFetcher):
+        def fetch(self, url, headers=None):
+            if url not in files:
+                raise ValueError(f"not one of the certificate's own images: {url}")
+            return URLFetcherResponse(url, files[url], {"Content-Type": "image/png"})
+
+    return _RunFiles()
 
 
 #: One WeasyPrint font configuration for every document of the process, behind one lock.
@@ -82,6 +110,25 @@ def font_config():
     return FontConfiguration()
 
 
+@contextmanager
+def gc_paused():
+    """The cyclic garbage collector off for the duration (restored after, as it was).
+
+    A render allocates ~10⁵ container objects (boxes, style dicts); each allocation burst
+    triggers collections, and in a worker that holds polars/numpy/matplotlib every full
+    collection walks their objects too: 10–20 % of the render's CPU (issue 16; the time
+    cProfile charged to trivial cssselect2/StyleFor functions). The render's garbage is
+    collected by the next automatic collection after it; reference counting frees most of
+    it at once. ``gc.disable``/``gc.isenabled`` (Python docs, "gc")."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLike[str]) -> Path:
     """Render ``html`` (images relative to ``base_dir``) to ``path`` (temp file + rename:
     a reader never sees half a PDF)."""
@@ -89,9 +136,12 @@ def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLi
 
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    doc = weasyprint.HTML(string=inline_images(html, base_dir), base_url="about:blank")
-    with _PDF_LOCK:
-        doc.write_pdf(str(tmp), font_config=font_config())
+    if hasattr(weasyprint, "URLFetcher"):
+        source = {"string": html, "base_url": BASE_URL, "url_fetcher": _fetcher(html, base_dir)}
+    else:  # pragma: no cover - WeasyPrint < 66
+        source = {"string": inline_images(html, base_dir), "base_url": "about:blank"}
+    with _PDF_LOCK, gc_paused():
+        weasyprint.HTML(**source).write_pdf(str(tmp), font_config=font_config())
     os.replace(tmp, path)
     return path
 

@@ -1,0 +1,105 @@
+"""What keeps the certificate's WeasyPrint stage fast (issue 16 goal 3), as invariants that can fail.
+
+Speed itself is measured in ``benchmarks/bench_certificate.py`` ("PDF (WeasyPrint)"), never
+here; these pin the levers (``evaluation/report/render.py``, ``templates/certificate.css``):
+images served from memory, no garbage collection inside a render, no flex layout.
+"""
+
+from __future__ import annotations
+
+import gc
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+from axiscal.artefacts import build_artefacts
+from axiscal.evaluation.report.render import write_pdf
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "points-10x5.parquet"
+
+
+def _png(path: Path, rgb: tuple[int, int, int]) -> Path:
+    from PIL import Image
+
+    Image.new("RGB", (40, 20), rgb).save(path, format="PNG")
+    return path
+
+
+def _images(pdf: Path) -> int:
+    from pypdf import PdfReader
+
+    return sum(len(p.images) for p in PdfReader(str(pdf)).pages)
+
+
+@pytest.fixture(scope="module")
+def certificate_html(tmp_path_factory) -> str:
+    """The real certificate's HTML (the example 10 × 5 points, no plots: the layout is what is measured)."""
+    d = tmp_path_factory.mktemp("cert")
+    shutil.copy(EXAMPLE, d / "points.parquet")
+    r = build_artefacts(d, plots=[])
+    assert r.error is None
+    return (d / "report.html").read_text(encoding="utf-8")
+
+
+def test_the_certificate_embeds_only_its_own_images_and_fetches_nothing_else(tmp_path):
+    """Its plots come from memory (no base64 to parse); any other URL is refused, not read from disk or the net."""
+    _png(tmp_path / "plot-a.png", (200, 30, 30))
+    elsewhere = _png(tmp_path.parent / f"{tmp_path.name}-other.png", (30, 30, 200))
+    html = (f'<html><body><img src="plot-a.png"><img src="{elsewhere.as_uri()}">'
+            '<img src="https://example.invalid/x.png"></body></html>')
+    write_pdf(html, tmp_path, tmp_path / "r.pdf")
+    assert _images(tmp_path / "r.pdf") == 1
+
+
+def test_the_pdf_does_not_depend_on_where_the_run_directory_is(tmp_path):
+    html = '<html><body><p>E = 3.2 µm</p><img src="plot-a.png"></body></html>'
+    for name in ("one", "two"):
+        (tmp_path / name).mkdir()
+        _png(tmp_path / name / "plot-a.png", (10, 120, 10))
+        write_pdf(html, tmp_path / name, tmp_path / name / "r.pdf")
+    assert (tmp_path / "one" / "r.pdf").read_bytes() == (tmp_path / "two" / "r.pdf").read_bytes()
+    assert _images(tmp_path / "one" / "r.pdf") == 1
+
+
+def test_no_garbage_collection_runs_inside_a_render_and_the_collector_is_restored(certificate_html, tmp_path):
+    runs: list[int] = []  # collections that started while WeasyPrint's code was on the stack
+
+    def count(phase, info):
+        f = sys._getframe(1)
+        while phase == "start" and f is not None:
+            if "weasyprint" in f.f_code.co_filename:
+                runs.append(info["generation"])
+                break
+            f = f.f_back
+
+    gc.callbacks.append(count)
+    try:
+        write_pdf(certificate_html, tmp_path, tmp_path / "r.pdf")
+    finally:
+        gc.callbacks.remove(count)
+    assert runs == [] and gc.isenabled()
+    gc.disable()
+    try:  # a caller that has it off keeps it off
+        write_pdf("<p>x</p>", tmp_path, tmp_path / "s.pdf")
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
+def test_the_certificate_has_no_flex_layout(certificate_html):
+    """Flex items are measured and laid out several times by WeasyPrint; the two figure columns are a table row."""
+    import weasyprint
+    from weasyprint.formatting_structure.boxes import FlexContainerBox
+
+    doc = weasyprint.HTML(string=certificate_html, base_url="about:blank").render()
+
+    def walk(box):
+        yield box
+        for child in getattr(box, "children", ()):
+            yield from walk(child)
+
+    boxes = [b for page in doc.pages for b in walk(page._page_box)]
+    assert len(doc.pages) >= 3 and any("ISO 230-2:2014" in getattr(b, "text", "") for b in boxes)
+    assert not [b for b in boxes if isinstance(b, FlexContainerBox)]
