@@ -43,21 +43,23 @@ def slope(xs: list[float], ys: list[float]) -> float:
 
 
 def phases():
-    """Wall time per stage of build_artefacts, by wrapping the stage functions it calls."""
+    """Wall time per stage of build_artefacts, by wrapping the stage functions it calls; the
+    stage's CPU time of this process under the key ``(label, "cpu")``."""
     import axiscal.artefacts.build as build
 
-    spent: dict[str, float] = {}
+    spent: dict = {}
     plots_fn = "draw_plots" if hasattr(build, "draw_plots") else "render_plots"  # before issue 16: render_plots
     names = {plots_fn: "plots", "write_pdf": "PDF (WeasyPrint)", "write_dcc": "DCC"}
     for fn, label in names.items():
         inner = getattr(build, fn)
 
         def timed(*a, _inner=inner, _label=label, **k):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             try:
                 return _inner(*a, **k)
             finally:
                 spent[_label] = spent.get(_label, 0.0) + time.perf_counter() - t
+                spent[_label, "cpu"] = spent.get((_label, "cpu"), 0.0) + time.process_time() - c
 
         setattr(build, fn, timed)
     return spent
@@ -107,8 +109,9 @@ def main(builds: int, warm: int, plots: str | None, processes: int) -> int:
     print(f"per artefact set, CPU s:  {stats(cpus)}")
     for label in ("plots", "PDF (WeasyPrint)", "DCC"):
         xs = [p.get(label, 0.0) for p in per_phase]
-        print(f"  {label:<18} wall s: {stats(xs)}")
-    other = [w - sum(p.values()) for w, p in zip(walls, per_phase)]
+        cs = [p.get((label, "cpu"), 0.0) for p in per_phase]
+        print(f"  {label:<18} wall s: {stats(xs)}  |  CPU s: {stats(cs)}")
+    other = [w - sum(v for k, v in p.items() if isinstance(k, str)) for w, p in zip(walls, per_phase)]
     print(f"  {'the rest':<18} wall s: {stats(other)}  (store read, analysis, data files, HTML, manifest)")
     step = max(1, builds // 10)
     print("RSS MB after n builds: " + " ".join(f"{i + 1}:{rss[i]:.1f}" for i in range(step - 1, builds, step)))

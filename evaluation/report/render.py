@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import base64
 import gc
+import io
 import os
 import re
+import struct
 import threading
 from contextlib import contextmanager
 from functools import lru_cache
@@ -110,6 +112,55 @@ def font_config():
     return FontConfiguration()
 
 
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def png_idat(data: bytes) -> bytes | None:
+    """The zlib stream of a PNG's IDAT chunks, when a PDF can take it as it is: 8-bit greyscale
+    or RGB (colour type 0 or 2), not interlaced. PNG's filtered, deflated rows are exactly what
+    a PDF image stream with ``/FlateDecode`` and ``/DecodeParms << /Predictor 15 >>`` holds
+    (PDF 32000-1:2008 §7.4.4.4, PNG spec §4, §11.2.2); None for any other PNG."""
+    if data[:8] != _PNG_SIGNATURE or data[12:16] != b"IHDR" or data[24] != 8 or data[25] not in (0, 2) or data[28] != 0:
+        return None
+    out, i = [], 8
+    while i + 8 <= len(data):
+        n, kind = struct.unpack(">I4s", data[i:i + 8])
+        if kind == b"IDAT":
+            out.append(data[i + 8:i + 8 + n])
+        i += 12 + n
+    return b"".join(out)
+
+
+@lru_cache(maxsize=1)
+def _embed_png_as_is() -> bool:
+    """Let WeasyPrint embed the plots' PNG data as it is instead of decoding and re-deflating it.
+
+    WeasyPrint (61–70, ``images.RasterImage.get_x_object``) opens every PNG with Pillow, saves
+    it again as PNG and keeps that file's IDAT data for the PDF stream: a full decode and a
+    zlib level-6 encode of each plot, ~10 % of the certificate's render (issue 16). Its
+    ``_get_png_data`` is given the image opened from the PNG's own bytes; for a PNG the PDF can
+    take as it is (:func:`png_idat`) this returns those bytes' IDAT data — the same pixels
+    (tests/evaluation/test_render_speed_invariants.py compares them), a few % larger PDF
+    (the plots are deflated at level 1). Any other image (alpha, palette, 16 bit, resized)
+    goes WeasyPrint's own way. False, and nothing patched, on a WeasyPrint without that method."""
+    from weasyprint import images
+
+    own = images.RasterImage.__dict__.get("_get_png_data")
+    if not isinstance(own, staticmethod):
+        return False
+
+    def get_png_data(pillow_image):
+        fp = getattr(pillow_image, "fp", None)
+        if pillow_image.format == "PNG" and isinstance(fp, io.BytesIO):
+            idat = png_idat(fp.getvalue())
+            if idat is not None:
+                return idat
+        return own.__func__(pillow_image)
+
+    images.RasterImage._get_png_data = staticmethod(get_png_data)
+    return True
+
+
 @contextmanager
 def gc_paused():
     """The cyclic garbage collector off for the duration (restored after, as it was).
@@ -140,6 +191,7 @@ def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLi
         source = {"string": html, "base_url": BASE_URL, "url_fetcher": _fetcher(html, base_dir)}
     else:  # pragma: no cover - WeasyPrint < 66
         source = {"string": inline_images(html, base_dir), "base_url": "about:blank"}
+    _embed_png_as_is()
     with _PDF_LOCK, gc_paused():
         weasyprint.HTML(**source).write_pdf(str(tmp), font_config=font_config())
     os.replace(tmp, path)

@@ -103,3 +103,51 @@ def test_the_certificate_has_no_flex_layout(certificate_html):
     boxes = [b for page in doc.pages for b in walk(page._page_box)]
     assert len(doc.pages) >= 3 and any("ISO 230-2:2014" in getattr(b, "text", "") for b in boxes)
     assert not [b for b in boxes if isinstance(b, FlexContainerBox)]
+
+
+def _xobjects(pdf: Path) -> list:
+    from pypdf import PdfReader
+
+    out = []
+    for page in PdfReader(str(pdf)).pages:
+        xo = page["/Resources"].get("/XObject") or {}
+        out += [xo[name].get_object() for name in xo]
+    return out
+
+
+def test_a_plot_png_is_embedded_as_it_is_with_the_same_pixels(tmp_path):
+    """No decode and re-deflate of each plot: the PDF image stream is the PNG's own IDAT data."""
+    import numpy as np
+    from PIL import Image
+
+    from axiscal.evaluation.report.render import png_idat
+
+    rng = np.random.default_rng(3)
+    pixels = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    pixels[:, :20] = 255  # rows that the PNG filters differently from noise
+    Image.fromarray(pixels).save(tmp_path / "plot-a.png", format="PNG", compress_level=1)
+    Image.fromarray(pixels).convert("RGBA").save(tmp_path / "plot-b.png", format="PNG")  # alpha: WeasyPrint's own way
+    write_pdf('<html><body><img src="plot-a.png"><img src="plot-b.png"></body></html>', tmp_path, tmp_path / "r.pdf")
+    (image,) = [x for x in _xobjects(tmp_path / "r.pdf") if "/SMask" not in x]
+    assert image._data == png_idat((tmp_path / "plot-a.png").read_bytes())
+    from pypdf import PdfReader
+
+    got = [np.asarray(i.image.convert("RGB")) for i in PdfReader(str(tmp_path / "r.pdf")).pages[0].images]
+    assert len(got) == 2 and all((g == pixels).all() for g in got)
+
+
+def test_only_plain_8_bit_rgb_or_grey_pngs_are_taken_as_they_are(tmp_path):
+    from PIL import Image
+
+    from axiscal.evaluation.report.render import png_idat
+
+    def png(mode, **kw):
+        f = tmp_path / f"{mode}.png"
+        Image.new(mode, (4, 3)).save(f, format="PNG", **kw)
+        return f.read_bytes()
+
+    assert png_idat(png("RGB")) and png_idat(png("L"))
+    assert png_idat(png("RGBA")) is None and png_idat(png("P")) is None and png_idat(png("I;16")) is None
+    interlaced = bytearray(png("RGB"))
+    interlaced[28] = 1  # IHDR interlace method: Adam7
+    assert png_idat(bytes(interlaced)) is None and png_idat(b"not a png") is None
