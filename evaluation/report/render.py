@@ -63,9 +63,9 @@ BASE_URL = "https://certificate.axiscal.invalid/"
 
 
 def inline_images(html: str, base_dir: str | os.PathLike[str]) -> str:
-    """The plots as ``data:`` URIs (the fallback for a WeasyPrint without ``URLFetcher``,
-    before v66): the same location-independent PDF, but WeasyPrint then parses and
-    hashes every image's base64 text."""
+    """The plots as ``data:`` URIs (the fallback for a WeasyPrint without the ``URLFetcher``
+    class API, before v68): the same location-independent PDF, but WeasyPrint then parses
+    and hashes every image's base64 text."""
     base = Path(base_dir)
 
     def sub(m: re.Match) -> str:
@@ -78,8 +78,9 @@ def inline_images(html: str, base_dir: str | os.PathLike[str]) -> str:
 def _fetcher(html: str, base_dir: str | os.PathLike[str]):
     """A WeasyPrint URL fetcher that serves the document's own images (``src="plot-*.png"``,
     read from ``base_dir``) from memory and refuses every other URL: a certificate never
-    reads the network or another file. ``URLFetcher`` subclass with its own ``fetch`` (the
-    extension point WeasyPrint's ``urls.URLFetcher`` documents, v66+)."""
+    reads the network or another file. A ``URLFetcher`` subclass with its own ``fetch``
+    returning a ``URLFetcherResponse``: the extension point ``weasyprint.urls.URLFetcher``
+    documents (class API since WeasyPrint 68, Kozea/WeasyPrint#2609; the only one in 70)."""
     from weasyprint.urls import URLFetcher, URLFetcherResponse
 
     base = Path(base_dir)
@@ -135,7 +136,7 @@ def png_idat(data: bytes) -> bytes | None:
 def _embed_png_as_is() -> bool:
     """Let WeasyPrint embed the plots' PNG data as it is instead of decoding and re-deflating it.
 
-    WeasyPrint (61–70, ``images.RasterImage.get_x_object``) opens every PNG with Pillow, saves
+    WeasyPrint (70; ``images.RasterImage.get_x_object``) opens every PNG with Pillow, saves
     it again as PNG and keeps that file's IDAT data for the PDF stream: a full decode and a
     zlib level-6 encode of each plot, ~10 % of the certificate's render (issue 16). Its
     ``_get_png_data`` is given the image opened from the PNG's own bytes; for a PNG the PDF can
@@ -187,9 +188,9 @@ def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLi
 
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    if hasattr(weasyprint, "URLFetcher"):
+    if hasattr(weasyprint.urls, "URLFetcherResponse"):
         source = {"string": html, "base_url": BASE_URL, "url_fetcher": _fetcher(html, base_dir)}
-    else:  # pragma: no cover - WeasyPrint < 66
+    else:  # pragma: no cover - WeasyPrint < 68
         source = {"string": inline_images(html, base_dir), "base_url": "about:blank"}
     _embed_png_as_is()
     with _PDF_LOCK, gc_paused():
