@@ -149,6 +149,8 @@ def _embed_png_as_is() -> bool:
     own = images.RasterImage.__dict__.get("_get_png_data")
     if not isinstance(own, staticmethod):
         return False
+    if getattr(own.__func__, "axiscal_as_is", False):  # already in place
+        return True
 
     def get_png_data(pillow_image):
         fp = getattr(pillow_image, "fp", None)
@@ -158,6 +160,7 @@ def _embed_png_as_is() -> bool:
                 return idat
         return own.__func__(pillow_image)
 
+    get_png_data.axiscal_as_is = True
     images.RasterImage._get_png_data = staticmethod(get_png_data)
     return True
 
@@ -192,8 +195,8 @@ def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLi
         source = {"string": html, "base_url": BASE_URL, "url_fetcher": _fetcher(html, base_dir)}
     else:  # pragma: no cover - WeasyPrint < 68
         source = {"string": inline_images(html, base_dir), "base_url": "about:blank"}
-    _embed_png_as_is()
     with _PDF_LOCK, gc_paused():
+        _embed_png_as_is()
         weasyprint.HTML(**source).write_pdf(str(tmp), font_config=font_config())
     os.replace(tmp, path)
     return path
@@ -202,8 +205,6 @@ def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLi
 def warm_up() -> None:
     """Import WeasyPrint and matplotlib and load the fonts once, so the first certificate
     after a run is not the one that pays ~1.5 s of imports (the worker calls this at start)."""
-    import io
-
     import weasyprint
 
     from ..plots import warm_up as warm_up_plots
