@@ -13,15 +13,39 @@ Kinds (``ReportMeta.plots`` / ``axiscal report --plots``):
 ``runs``           every run and direction as its own curve
 ``angles``         pitch and yaw along the travel (needs angle data)
 ``environment``    air/material temperature and air pressure over the time of the test
+
+Sign convention (ISO 230-2:2014, as :mod:`.iso230_2`): x_ij = P_ij − P_i (µm), the actual
+minus the target position; x̄ᵢ↑/x̄ᵢ↓ its mean per target and direction (↑ forward, ↓ backward),
+B̄ signed x̄↑ − x̄↓; the figures' symbols and clauses are those of :mod:`axiscal.schemas.metrics`.
+Angles are µrad with :mod:`.angles`' signs; time is minutes since the start of the test.
+
+Speed (issue 16 goal 3): a worker draws certificate after certificate with the same layout,
+so each kind's figure is built once per layout (:class:`_Layout`: which directions, runs,
+curves) and kept (:data:`_KEEP` layouts per process); a certificate only replaces the
+curves' data (``Line2D.set_data``, ``FillBetweenPolyCollection.set_data``), the texts and
+the limits (``Axes.relim`` + ``autoscale_view``: matplotlib's own autoscaling, as for a new
+figure), then draws. A figure is always built with placeholder data and then updated, so
+the first certificate of a layout and the hundredth go through the same code: the same
+bytes (tests/evaluation/test_plots_reuse.py). Labels are plain Unicode (x̄ᵢ↑, µm, °C),
+not mathtext: its parser was a quarter of the drawing. The PNG is written by
+:func:`encode_png` (filter None, zlib level 1), which is what PIL's level 1 spent most of
+its time choosing filters to beat, and does not.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+import struct
+import threading
+import zlib
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from axiscal.schemas.metrics import ISO_METRICS, plain
 
 from .analysis import Analysis
 
@@ -42,9 +66,18 @@ UP_COLOR, DOWN_COLOR, MEAN_COLOR = "#1f5fa8", "#c0392b", "#222222"
 _RUN_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
                "#bcbd22", "#17becf")
 
+#: mathtext for the plots of other modules (compare.py); this module's labels use _UARROW
 _ARROW = {"up": r"\uparrow", "down": r"\downarrow"}
+_UARROW = {"up": "↑", "down": "↓"}
 _WORD = {"up": "forward", "down": "backward"}
 _COLOR = {"up": UP_COLOR, "down": DOWN_COLOR}
+#: x̄ (x + combining macron, U+0304), subscript i (U+1D62) and ij (+ U+2C7C): drawn by the font, no mathtext
+XBAR_I, X_IJ = "x\u0304\u1d62", "x\u1d62\u2c7c"
+DEVIATION_LABEL = f"deviation {X_IJ} (µm)"
+
+#: Layouts kept per process (figure + Agg canvas, ~2 MB each): a worker's certificates share a few
+_KEEP = 10
+_PLACEHOLDER = np.array([0.0, 1.0])
 
 
 def _figure(height_in: float = HEIGHT_IN):
@@ -55,7 +88,7 @@ def _figure(height_in: float = HEIGHT_IN):
     return fig
 
 
-def _style(ax, ylabel: str = r"deviation $x_{ij}$ (µm)", xlabel: str = "target position (mm)", *,
+def _style(ax, ylabel: str = DEVIATION_LABEL, xlabel: str = "target position (mm)", *,
            zero: bool = True) -> None:
     ax.set_xlabel(xlabel, fontsize=8)
     ax.set_ylabel(ylabel, fontsize=8)
@@ -66,25 +99,59 @@ def _style(ax, ylabel: str = r"deviation $x_{ij}$ (µm)", xlabel: str = "target 
     ax.set_axisbelow(True)
 
 
+def _rescale(*axes) -> None:
+    """Data limits from the artists as they are now, then matplotlib's autoscaling (margins as
+    for a new figure); an axis whose limits were set by hand keeps them."""
+    for ax in axes:
+        ax.relim()
+    for ax in axes:
+        ax.autoscale_view()
+
+
+def encode_png(rgb: np.ndarray, dpi: float = DPI) -> bytes:
+    """An 8-bit RGB PNG (ISO/IEC 15948) of ``rgb`` (rows × columns × 3, uint8): IHDR, pHYs
+    (the DPI, as PIL writes it), one IDAT (filter type 0 on every row, zlib level 1), IEND —
+    no text, no time: the same pixels give the same bytes.
+
+    Filter None because the plots are mostly flat colour that deflate's run matching already
+    catches: on the seed's plots it is smaller than PIL's adaptive filtering at level 1 and
+    ~2.5× faster. WeasyPrint decodes the file and re-encodes the pixels for the PDF anyway."""
+    h, w, _ = rgb.shape
+    raw = np.zeros((h, 1 + 3 * w), dtype=np.uint8)
+    raw[:, 1:] = rgb.reshape(h, 3 * w)
+    ppm = int(dpi / 0.0254 + 0.5)
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    return b"".join((b"\x89PNG\r\n\x1a\n", chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)),
+                     chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
+                     chunk(b"IDAT", zlib.compress(raw.tobytes(), 1)), chunk(b"IEND", b"")))
+
+
+def _canvas_png(canvas) -> bytes:
+    canvas.draw()
+    return encode_png(np.asarray(canvas.buffer_rgba())[..., :3], canvas.figure.dpi)
+
+
+def _write(path: str | os.PathLike[str], data: bytes) -> Path:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+    return path
+
+
 def save_png(fig, path: str | os.PathLike[str]) -> Path:
     """Write ``fig`` as an RGB PNG without Software/date metadata (byte-reproducible).
 
     RGB, not matplotlib's RGBA: the figures are opaque (white background), and WeasyPrint
-    re-encodes an RGBA image as two streams (colour + soft mask) where an RGB one is one;
-    zlib level 1, because the PDF re-compresses the pixels anyway and level 6 cost ~4× the
-    time for ~5 % smaller files (issue 16). The pixels are matplotlib's own Agg render."""
+    re-encodes an RGBA image as two streams (colour + soft mask) where an RGB one is one
+    (:func:`encode_png`). The pixels are matplotlib's own Agg render."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image
 
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    rgb = np.asarray(canvas.buffer_rgba())[..., :3]
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        Image.fromarray(rgb).save(fh, format="PNG", compress_level=1, dpi=(DPI, DPI))
-    os.replace(tmp, path)
-    return path
+    return _write(path, _canvas_png(FigureCanvasAgg(fig)))
 
 
 def um(x) -> str:
@@ -94,183 +161,327 @@ def um(x) -> str:
     return fmt(x)
 
 
+# --- the kinds: each a layout key from the data, a build for that key, an update with the data ---
+
+Update = Callable[[Any], None]
+
+
 def _metrics_text(a: Analysis) -> str:
+    """The figures beside the bidirectional plot, with their symbols from the one table."""
     m = a.iso.metrics
     if a.iso.bidirectional:
-        rows = [("A", "A"), ("E", "E"), ("M", "M"), ("R", "R"), ("B", "B"), (r"\bar{B}", "B_mean")]
+        keys = ("A", "E", "M", "R", "B", "B_mean")
     else:
         d = a.iso.directions[0]
-        rows = [(f"A{_ARROW[d]}", f"A_{d}"), (f"E{_ARROW[d]}", f"E_{d}"), (f"R{_ARROW[d]}", f"R_{d}")]
-    return "\n".join(f"${sym}$ = {um(m[key])} µm" for sym, key in rows if key in m)
+        keys = (f"A_{d}", f"E_{d}", f"R_{d}")
+    return "\n".join(f"{plain(ISO_METRICS[key].symbol)} = {um(m[key])} µm" for key in keys if key in m)
 
 
-def plot_bidirectional(a: Analysis):
-    """x̄↑/x̄↓/x̄ with x̄ ± 2s bands; the axis figures in a box beside the plot."""
+def _key_bidirectional(a: Analysis) -> Hashable:
+    return tuple(a.iso.directions), bool(a.iso.bidirectional)
+
+
+def _build_bidirectional(key) -> tuple[Any, Update]:
+    """x̄↑/x̄↓/x̄ with x̄ ± 2s bands; the axis figures A, E, M, R, B, B̄ (the unidirectional
+    A, E, R for a one-way test) in a box beside the plot."""
+    dirs, bidirectional = key
     fig = _figure()
     ax = fig.add_axes((0.085, 0.14, 0.66, 0.80))
-    pos = a.iso.positions
-    x = pos["target_mm"]
-    for d in a.iso.directions:
-        c = _COLOR[d]
-        ax.fill_between(x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"], color=c, alpha=0.16,
-                        linewidth=0, label=rf"$\bar{{x}}_i{_ARROW[d]} \pm 2s_i{_ARROW[d]}$")
-        ax.plot(x, pos[f"mean_{d}_um"], color=c, marker="^" if d == "up" else "v", markersize=4, linewidth=1.3,
-                label=rf"$\bar{{x}}_i{_ARROW[d]}$ ({_WORD[d]})")
-    if a.iso.bidirectional:
-        ax.plot(x, pos["mean_um"], color=MEAN_COLOR, linestyle="--", linewidth=1.1, marker="o", markersize=2.5,
-                label=r"$\bar{x}_i$ (mean)")
+    x0 = _PLACEHOLDER
+    fills, means = {}, {}
+    for d in dirs:
+        c, arrow = _COLOR[d], _UARROW[d]
+        fills[d] = ax.fill_between(x0, x0, x0, color=c, alpha=0.16, linewidth=0,
+                                   label=f"{XBAR_I}{arrow} ± 2s\u1d62{arrow}")
+        means[d], = ax.plot(x0, x0, color=c, marker="^" if d == "up" else "v", markersize=4, linewidth=1.3,
+                            label=f"{XBAR_I}{arrow} ({_WORD[d]})")
+    mean = None
+    if bidirectional:
+        mean, = ax.plot(x0, x0, color=MEAN_COLOR, linestyle="--", linewidth=1.1, marker="o", markersize=2.5,
+                        label=f"{XBAR_I} (mean)")
     _style(ax)
     ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 0.50), frameon=False, borderaxespad=0.0)
     fig.text(0.775, 0.94, "ISO 230-2", fontsize=8, fontweight="bold", va="top")
-    fig.text(0.775, 0.87, _metrics_text(a), fontsize=7.5, va="top", linespacing=1.5)
-    return fig
+    figures = fig.text(0.775, 0.87, "", fontsize=7.5, va="top", linespacing=1.5)
+
+    def update(a: Analysis) -> None:
+        pos = a.iso.positions
+        x = pos["target_mm"]
+        for d in dirs:
+            fills[d].set_data(x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"])
+            means[d].set_data(x, pos[f"mean_{d}_um"])
+        if mean is not None:
+            mean.set_data(x, pos["mean_um"])
+        figures.set_text(_metrics_text(a))
+        _rescale(ax)
+
+    return fig, update
 
 
-def plot_directional(a: Analysis):
-    """One panel per direction: every run (thin), the mean and its x̄ ± 2s band."""
-    dirs = a.iso.directions
-    fig = _figure()
+def _runs_of(a: Analysis, d: str) -> list[int]:
     p = a.points
-    pos = a.iso.positions
-    x = pos["target_mm"]
-    lo = float(np.min(p.deviation_um))
-    hi = float(np.max(p.deviation_um))
-    for d in dirs:
-        lo = min(lo, float(np.min(pos[f"mean_{d}_minus_2s_um"])))
-        hi = max(hi, float(np.max(pos[f"mean_{d}_plus_2s_um"])))
-    pad = 0.06 * (hi - lo or 1.0)
-    width = 0.84 / len(dirs) - (0.06 if len(dirs) == 2 else 0.0)
-    for k, d in enumerate(dirs):
+    sel = p.up if d == "up" else ~p.up
+    return [int(r) for r in np.unique(p.run[sel])]
+
+
+def _run_curve(a: Analysis, run: int, d: str) -> tuple[np.ndarray, np.ndarray]:
+    """One run's deviations in one direction, ordered by target."""
+    p = a.points
+    sel = (p.run == run) & (p.up if d == "up" else ~p.up)
+    order = np.argsort(p.target_mm[sel])
+    return p.target_mm[sel][order], p.deviation_um[sel][order]
+
+
+def _key_directional(a: Analysis) -> Hashable:
+    return tuple((d, len(_runs_of(a, d))) for d in a.iso.directions)
+
+
+def _build_directional(key) -> tuple[Any, Update]:
+    """One panel per direction (↑ forward, ↓ backward): every run's x_ij (thin), the mean x̄ᵢ
+    and its x̄ᵢ ± 2sᵢ band, with E and R of that direction; both panels on one deviation scale."""
+    fig = _figure()
+    x0 = _PLACEHOLDER
+    width = 0.84 / len(key) - (0.06 if len(key) == 2 else 0.0)
+    panels = []
+    for k, (d, n_runs) in enumerate(key):
         ax = fig.add_axes((0.085 + k * (width + 0.1), 0.14, width, 0.76))
-        sel = p.up if d == "up" else ~p.up
         c = _COLOR[d]
-        for run in np.unique(p.run[sel]):
-            rs = sel & (p.run == run)
-            order = np.argsort(p.target_mm[rs])
-            ax.plot(p.target_mm[rs][order], p.deviation_um[rs][order], color=c, alpha=0.35, linewidth=0.8, marker=".",
-                    markersize=3)
-        ax.fill_between(x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"], color=c, alpha=0.15, linewidth=0)
-        ax.plot(x, pos[f"mean_{d}_um"], color=c, linewidth=1.6)
-        _style(ax, ylabel=r"deviation $x_{ij}$ (µm)" if k == 0 else "")
-        ax.set_ylim(lo - pad, hi + pad)
-        e = a.iso.metrics.get(f"E_{d}")
-        r = a.iso.metrics.get(f"R_{d}")
-        ax.set_title(f"{_WORD[d].capitalize()} (${_ARROW[d]}$): $E{_ARROW[d]}$ = {um(e)} µm, $R{_ARROW[d]}$ = {um(r)} µm",
-                     fontsize=7.5)
-    return fig
+        runs = [ax.plot(x0, x0, color=c, alpha=0.35, linewidth=0.8, marker=".", markersize=3)[0]
+                for _ in range(n_runs)]
+        band = ax.fill_between(x0, x0, x0, color=c, alpha=0.15, linewidth=0)
+        mean, = ax.plot(x0, x0, color=c, linewidth=1.6)
+        _style(ax, ylabel=DEVIATION_LABEL if k == 0 else "")
+        panels.append((d, ax, runs, band, mean))
+
+    def update(a: Analysis) -> None:
+        p = a.points
+        pos = a.iso.positions
+        x = pos["target_mm"]
+        lo = float(np.min(p.deviation_um))
+        hi = float(np.max(p.deviation_um))
+        for d, *_ in panels:
+            lo = min(lo, float(np.min(pos[f"mean_{d}_minus_2s_um"])))
+            hi = max(hi, float(np.max(pos[f"mean_{d}_plus_2s_um"])))
+        pad = 0.06 * (hi - lo or 1.0)
+        for d, ax, runs, band, mean in panels:
+            for line, run in zip(runs, _runs_of(a, d)):
+                line.set_data(*_run_curve(a, run, d))
+            band.set_data(x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"])
+            mean.set_data(x, pos[f"mean_{d}_um"])
+            _rescale(ax)
+            ax.set_ylim(lo - pad, hi + pad)
+            e = a.iso.metrics.get(f"E_{d}")
+            r = a.iso.metrics.get(f"R_{d}")
+            arrow = _UARROW[d]
+            ax.set_title(f"{_WORD[d].capitalize()} ({arrow}): E{arrow} = {um(e)} µm, R{arrow} = {um(r)} µm",
+                         fontsize=7.5)
+
+    return fig, update
 
 
-def plot_runs(a: Analysis):
-    """Each run and direction as a curve: colour = run, solid = forward, dashed = backward."""
+def _key_runs(a: Analysis) -> Hashable:
+    p = a.points
+    runs = tuple(int(r) for r in np.unique(p.run))
+    curves = tuple((run, d) for run in runs for d in a.iso.directions
+                   if ((p.run == run) & (p.up if d == "up" else ~p.up)).any())
+    return runs, tuple(a.iso.directions), curves
+
+
+def _build_runs(key) -> tuple[Any, Update]:
+    """Each run j and direction as a curve of x_ij: colour = run, solid = forward (↑), dashed = backward (↓)."""
     from matplotlib.lines import Line2D
 
+    runs, dirs, curves = key
     fig = _figure()
     ax = fig.add_axes((0.085, 0.14, 0.74, 0.80))
-    p = a.points
-    runs = [int(r) for r in np.unique(p.run)]
-    for i, run in enumerate(runs):
-        color = _RUN_COLORS[i % len(_RUN_COLORS)]
-        for d in a.iso.directions:
-            sel = (p.run == run) & (p.up if d == "up" else ~p.up)
-            if not sel.any():
-                continue
-            order = np.argsort(p.target_mm[sel])
-            ax.plot(p.target_mm[sel][order], p.deviation_um[sel][order], color=color,
-                    linestyle="-" if d == "up" else "--", linewidth=1.0, marker="^" if d == "up" else "v", markersize=3)
+    x0 = _PLACEHOLDER
+    color = {run: _RUN_COLORS[i % len(_RUN_COLORS)] for i, run in enumerate(runs)}
+    lines = [(run, d, ax.plot(x0, x0, color=color[run], linestyle="-" if d == "up" else "--", linewidth=1.0,
+                              marker="^" if d == "up" else "v", markersize=3)[0]) for run, d in curves]
     _style(ax)
-    handles = [Line2D([], [], color=_RUN_COLORS[i % len(_RUN_COLORS)], linewidth=1.2, label=f"run {r}")
-               for i, r in enumerate(runs)]
-    for d in a.iso.directions:
+    handles = [Line2D([], [], color=color[r], linewidth=1.2, label=f"run {r}") for r in runs]
+    for d in dirs:
         handles.append(Line2D([], [], color="#444444", linestyle="-" if d == "up" else "--", linewidth=1.0,
-                              label=f"${_ARROW[d]}$ {_WORD[d]}"))
+                              label=f"{_UARROW[d]} {_WORD[d]}"))
     ax.legend(handles=handles, fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
               borderaxespad=0.0)
-    return fig
+
+    def update(a: Analysis) -> None:
+        for run, d, line in lines:
+            line.set_data(*_run_curve(a, run, d))
+        _rescale(ax)
+
+    return fig, update
 
 
-def plot_angles(a: Analysis):
-    """Per-target mean pitch and yaw (µrad), per direction when both exist. None without angle data."""
+_ANGLE_STYLES = {"pitch": ("#6a3d9a", "o"), "yaw": ("#b15928", "s")}
+
+
+def _key_angles(a: Analysis) -> Hashable | None:
     ang = a.angles
     if ang is None:
         return None
-    fig = _figure()
-    ax = fig.add_axes((0.085, 0.14, 0.74, 0.80))
-    x = ang.targets_mm
-    styles = {"pitch": ("#6a3d9a", "o"), "yaw": ("#b15928", "s")}
-    drawn = False
-    for name in ("pitch", "yaw"):
+    key = []
+    for name in _ANGLE_STYLES:
         mean = ang.positions.get(f"{name}_urad")
         if mean is None or not np.isfinite(mean).any():
             continue
-        color, marker = styles[name]
-        ax.plot(x, mean, color=color, marker=marker, markersize=3.5, linewidth=1.4, label=f"{name} (mean)")
-        if a.iso.bidirectional:
-            for d, mk in (("up", "^"), ("down", "v")):
-                v = ang.positions.get(f"{name}_{d}_urad")
-                if v is not None:
-                    ax.plot(x, v, color=color, linestyle="none", marker=mk, markersize=4.5, markerfacecolor="none",
-                            markeredgewidth=0.8, label=f"{name} ${_ARROW[d]}$")
-        drawn = True
-    if not drawn:
-        return None
+        sides = tuple(d for d in ("up", "down") if a.iso.bidirectional and ang.positions.get(f"{name}_{d}_urad") is not None)
+        key.append((name, sides))
+    return tuple(key) or None
+
+
+def _build_angles(key) -> tuple[Any, Update]:
+    """Per-target mean pitch and yaw (µrad, :mod:`.angles`), per direction (↑ ▲ / ↓ ▼) when
+    both exist. No figure without angle data."""
+    fig = _figure()
+    ax = fig.add_axes((0.085, 0.14, 0.74, 0.80))
+    x0 = _PLACEHOLDER
+    lines = []
+    for name, sides in key:
+        color, marker = _ANGLE_STYLES[name]
+        lines.append((f"{name}_urad", ax.plot(x0, x0, color=color, marker=marker, markersize=3.5, linewidth=1.4,
+                                               label=f"{name} (mean)")[0]))
+        for d in sides:
+            lines.append((f"{name}_{d}_urad", ax.plot(
+                x0, x0, color=color, linestyle="none", marker="^" if d == "up" else "v", markersize=4.5,
+                markerfacecolor="none", markeredgewidth=0.8, label=f"{name} {_UARROW[d]}")[0]))
     _style(ax, ylabel="angle (µrad)")
     ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False, borderaxespad=0.0)
-    return fig
+
+    def update(a: Analysis) -> None:
+        ang = a.angles
+        for col, line in lines:
+            line.set_data(ang.targets_mm, ang.positions[col])
+        _rescale(ax)
+
+    return fig, update
 
 
-def plot_environment(env: Mapping[str, np.ndarray] | None, t0: float | None = None):
-    """Temperatures (left axis) and air pressure (right axis) over the test time (min).
+_ENV_TEMPS = (("air_temp_c", "air temperature", "#1f77b4"), ("material_temp_c", "material temperature", "#2ca02c"))
 
-    ``env`` columns: ``time`` (s), ``air_temp_c``, optional ``material_temp_c``,
-    ``pressure_pa`` (NaN where a sensor had no value). None without readings.
-    """
+
+def _env_series(env: Mapping[str, np.ndarray] | None, t0: float | None):
+    """(minutes since the start, time order, the columns with a finite value) of the env table, or None."""
     if env is None or "time" not in env or len(env["time"]) == 0:
         return None
     t = np.asarray(env["time"], dtype=np.float64)
     order = np.argsort(t, kind="stable")
     t = t[order]
     start = float(t0) if t0 is not None else float(t[0])
-    minutes = (t - start) / 60.0
+    cols = {}
+    for col in (*(c for c, _, _ in _ENV_TEMPS), "pressure_pa"):
+        v = env.get(col)
+        if v is not None:
+            v = np.asarray(v, dtype=np.float64)[order]
+            if np.isfinite(v).any():
+                cols[col] = v
+    return (t - start) / 60.0, cols
+
+
+def _key_environment(series) -> Hashable | None:
+    if series is None or not series[1]:
+        return None
+    return tuple(series[1])
+
+
+def _build_environment(key) -> tuple[Any, Update]:
+    """Temperatures (°C, left axis) and air pressure (Pa, right axis) over the test time (min).
+
+    ``env`` columns: ``time`` (s), ``air_temp_c``, optional ``material_temp_c``,
+    ``pressure_pa`` (NaN where a sensor had no value)."""
     fig = _figure()
     ax = fig.add_axes((0.105, 0.14, 0.72, 0.72))
+    x0 = _PLACEHOLDER
     lines = []
-    for col, label, color in (("air_temp_c", "air temperature", "#1f77b4"),
-                              ("material_temp_c", "material temperature", "#2ca02c")):
-        v = env.get(col)
-        if v is None:
-            continue
-        v = np.asarray(v, dtype=np.float64)[order]
-        if np.isfinite(v).any():
-            lines += ax.plot(minutes, v, color=color, linewidth=1.2, marker=".", markersize=2.5, label=label)
+    for col, label, color in _ENV_TEMPS:
+        if col in key:
+            lines.append((col, ax.plot(x0, x0, color=color, linewidth=1.2, marker=".", markersize=2.5, label=label)[0]))
     _style(ax, ylabel="temperature (°C)", xlabel="time since the start of the test (min)", zero=False)
     ax.ticklabel_format(axis="y", useOffset=False)
-    p = env.get("pressure_pa")
-    if p is not None and np.isfinite(np.asarray(p, dtype=np.float64)).any():
+    axes = [ax]
+    if "pressure_pa" in key:
         ax2 = ax.twinx()
-        pv = np.asarray(p, dtype=np.float64)[order]
-        lines += ax2.plot(minutes, pv, color="#7f7f7f", linewidth=1.0, linestyle="--", label="air pressure")
+        lines.append(("pressure_pa", ax2.plot(x0, x0, color="#7f7f7f", linewidth=1.0, linestyle="--",
+                                               label="air pressure")[0]))
         ax2.set_ylabel("air pressure (Pa)", fontsize=8)
         ax2.tick_params(labelsize=7)
         ax2.ticklabel_format(axis="y", useOffset=False, style="plain")
-    if not lines:
+        axes.append(ax2)
+    ax.legend(handles=[line for _, line in lines], fontsize=6.5, loc="lower left", bbox_to_anchor=(0.0, 1.01),
+              ncol=len(lines), frameon=False, borderaxespad=0.0)
+
+    def update(series) -> None:
+        minutes, cols = series
+        for col, line in lines:
+            line.set_data(minutes, cols[col])
+        _rescale(*axes)
+
+    return fig, update
+
+
+#: kind → (the data its update takes, from the analysis and the env table; its layout key; its build)
+_KINDS: dict[str, tuple[Callable[..., Any], Callable[[Any], Hashable | None], Callable[[Any], tuple[Any, Update]]]] = {
+    "bidirectional": (lambda a, env, t0: a, _key_bidirectional, _build_bidirectional),
+    "directional": (lambda a, env, t0: a, _key_directional, _build_directional),
+    "runs": (lambda a, env, t0: a, _key_runs, _build_runs),
+    "angles": (lambda a, env, t0: a, _key_angles, _build_angles),
+    "environment": (lambda a, env, t0: _env_series(env, t0), _key_environment, _build_environment),
+}
+
+
+class _Layout:
+    """One kind's figure for one layout key, with its canvas (whose renderer keeps matplotlib's
+    text-metrics cache) and the update that puts a certificate's data into it."""
+
+    __slots__ = ("canvas", "update")
+
+    def __init__(self, kind: str, key: Hashable) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        fig, self.update = _KINDS[kind][2](key)
+        self.canvas = FigureCanvasAgg(fig)
+
+    def png(self, data: Any) -> bytes:
+        self.update(data)
+        return _canvas_png(self.canvas)
+
+
+_lock = threading.Lock()  # one figure draws at a time (matplotlib's Figure.draw holds a lock anyway)
+_layouts: OrderedDict[tuple[str, Hashable], _Layout] = OrderedDict()
+
+
+def plot_png(kind: str, a: Analysis, *, env: Mapping[str, np.ndarray] | None = None, t0: float | None = None,
+             reuse: bool = True) -> bytes | None:
+    """One kind's PNG bytes, or None when the data have nothing to show for it (no angles, no
+    environment readings). ``reuse=False``: a figure of its own, not kept (the same bytes)."""
+    if kind not in _KINDS:
+        raise ValueError(f"unknown plot {kind!r} (choose from {', '.join(PLOT_KINDS)})")
+    take, key_of, _ = _KINDS[kind]
+    data = take(a, env, t0)
+    key = key_of(data)
+    if key is None:
         return None
-    ax.legend(handles=lines, fontsize=6.5, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=len(lines),
-              frameon=False, borderaxespad=0.0)
-    return fig
+    if not reuse:
+        return _Layout(kind, key).png(data)
+    with _lock:
+        layout = _layouts.pop((kind, key), None) or _Layout(kind, key)
+        _layouts[(kind, key)] = layout  # most recently used last
+        while len(_layouts) > _KEEP:
+            _layouts.popitem(last=False)
+        return layout.png(data)
 
 
 def warm_up() -> None:
-    """Import matplotlib and draw a small figure with mathtext once (fonts, caches), so the
-    first certificate does not pay for it (the worker and its plot processes call this)."""
+    """Import matplotlib and draw a small figure with the plots' characters once (fonts,
+    caches), so the first certificate does not pay for it (the worker and its plot processes call this)."""
     fig = _figure(1.0)
     ax = fig.add_subplot()
     ax.plot([0, 1], [0, 1])
-    ax.set_xlabel(r"$\bar{x}\uparrow$ µm")
-    import io
-
+    ax.set_xlabel(f"{XBAR_I}↑ {X_IJ} ↓ µm µrad °C")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    FigureCanvasAgg(fig).print_png(io.BytesIO())
+    _canvas_png(FigureCanvasAgg(fig))
 
 
 def render_plots(a: Analysis, out_dir: str | os.PathLike[str], kinds: Iterable[str] = PLOT_KINDS, *,
@@ -280,14 +491,7 @@ def render_plots(a: Analysis, out_dir: str | os.PathLike[str], kinds: Iterable[s
     out = Path(out_dir)
     made: dict[str, Path] = {}
     for kind in kinds:
-        if kind not in PLOT_FILES:
-            raise ValueError(f"unknown plot {kind!r} (choose from {', '.join(PLOT_KINDS)})")
-        if kind == "environment":
-            fig = plot_environment(env, t0)
-        else:
-            fig = {"bidirectional": plot_bidirectional, "directional": plot_directional, "runs": plot_runs,
-                   "angles": plot_angles}[kind](a)
-        if fig is None:
-            continue
-        made[kind] = save_png(fig, out / PLOT_FILES[kind])
+        png = plot_png(kind, a, env=env, t0=t0)
+        if png is not None:
+            made[kind] = _write(out / PLOT_FILES[kind], png)
     return made
