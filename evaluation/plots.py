@@ -437,10 +437,10 @@ class _Layout:
     __slots__ = ("canvas", "update")
 
     def __init__(self, kind: str, key: Hashable) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from .plottext import Canvas
 
         fig, self.update = _KINDS[kind][2](key)
-        self.canvas = FigureCanvasAgg(fig)
+        self.canvas = Canvas(fig)
 
     def png(self, data: Any) -> bytes:
         self.update(data)

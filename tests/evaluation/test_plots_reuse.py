@@ -93,3 +93,15 @@ def test_the_kept_figures_are_bounded(monkeypatch):
     monkeypatch.setattr(plots, "_KEEP", 2)
     plot_png("runs", _analysis(2, runs=2))  # the least recently used (3 runs) goes
     assert [key[0] for kind, key in plots._layouts] == [(1, 2, 3, 4), (1, 2)]
+
+
+def test_a_text_drawn_from_kept_glyphs_is_the_text_drawn_anew():
+    from axiscal.evaluation import plottext
+
+    a, env = _analysis(6), _env(6)
+    plottext._texts.clear()
+    drawn = {k: plot_png(k, a, env=env, reuse=False) for k in ("bidirectional", "environment")}  # every text new
+    assert len(plottext._texts) > 20
+    kept = dict(plottext._texts)
+    again = {k: plot_png(k, a, env=env, reuse=False) for k in ("bidirectional", "environment")}  # every text replayed
+    assert again == drawn and plottext._texts.keys() == kept.keys()
