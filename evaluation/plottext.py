@@ -29,6 +29,24 @@ _texts: OrderedDict[tuple, tuple[tuple[Any, int, int], ...]] = OrderedDict()
 _lock = threading.Lock()
 
 
+_heights: dict[tuple, tuple[float | None, float | None, float | None]] = {}
+
+
+def _font_heights(prop, dpi: float) -> tuple[float | None, float | None, float | None]:
+    """What ``Text._get_layout`` (matplotlib 3.11) computes without the hook, line for line."""
+    from matplotlib.font_manager import fontManager, get_font
+
+    font = get_font(fontManager._find_fonts_by_props(prop))
+    for table_name, linegap_key, ascent_key, descent_key in (
+            ("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"), ("hhea", "lineGap", "ascent", "descent")):
+        table = font.get_sfnt_table(table_name)
+        if table is None:
+            continue
+        scale = 1 / font.get_sfnt_table("head")["unitsPerEm"] * prop.get_size_in_points() * dpi / 72
+        return table[ascent_key] * scale, -table[descent_key] * scale, table[linegap_key] * scale
+    return None, None, None
+
+
 class _Recorder:
     """Stands in for the C++ renderer while a text is drawn: forwards and records each glyph."""
 
@@ -46,6 +64,19 @@ class _Recorder:
 
 
 class TextCachingRenderer(RendererAgg):
+    def _get_font_height_metrics(self, prop):
+        """(ascent, descent, line gap) in pixels of ``prop``'s font, kept per font and size: the
+        hook matplotlib's ``Text._get_layout`` asks a renderer first (its PDF backend's); the
+        numbers are the ones it reads from the font's OS/2 or hhea table itself otherwise."""
+        key = (prop, self.dpi)
+        with _lock:
+            found = _heights.get(key)
+        if found is None:
+            found = _font_heights(prop, self.dpi)
+            with _lock:
+                _heights[(prop.copy(), self.dpi)] = found
+        return found
+
     def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
         if (not _CAN or ismath or (mtext is not None and (mtext.get_fontfeatures() or mtext.get_language()))):
             return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
