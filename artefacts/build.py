@@ -38,7 +38,7 @@ from axiscal.store.layout import POINTS_FILE, START, STORE_FILES, UnsafeRunPath,
 from axiscal.store.reader import StoreError, read_docs, read_run
 
 from .certificate import add_to_results, run_certificate
-from .plotpool import draw_plots
+from .plotpool import start_plots
 from .seal import Sealer, add_signature, drop_stale, sealing, signature_record
 
 MANIFEST = "artefacts.json"
@@ -170,6 +170,7 @@ def build_artefacts(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[
     except InputError as exc:
         error = str(exc)
     if analysis is not None:
+        plots_job = start_plots(analysis, out, kinds, env=run.env, t0=run.t0)  # drawn by the plot processes meanwhile, if any
         meta = results_meta(run, sw)
         meta["verification"] = verification or NOT_VERIFIED
         sections = results_sections(run.start, as_found_docs(run))  # as found / as left (issue 14 item 6)
@@ -179,12 +180,11 @@ def build_artefacts(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[
         signing = sealing(seal, certificate)  # None for a draft: drafts are never signed
         add_signature(out, signature_record(seal, certificate))
         names += list(OUTPUT_FILES)
-        made = draw_plots(analysis, out, kinds, env=run.env, t0=run.t0)  # side by side when the worker runs plot processes
-        names += [PLOT_FILES[k] for k in made]
+        names += [PLOT_FILES[k] for k in plots_job.kinds]
         context = certificate_context(
             analysis, run_id=run.run_id, start=run.start, stop=run.stop, input_name=POINTS_FILE,
             input_sha256=run.input_sha256, software_version=sw,
-            plots={k: PLOT_FILES[k] for k in made}, plots_requested=kinds, verification=verification)
+            plots={k: PLOT_FILES[k] for k in plots_job.kinds}, plots_requested=kinds, verification=verification)
         context["conformity"] = conformity_section(json.loads((out / "results.json").read_bytes()))  # as written
         context["as_found"] = as_found_section(sections, analysis.iso.metrics)
         context["certificate"] = certificate_view(certificate)
@@ -193,6 +193,7 @@ def build_artefacts(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[
         tmp = out / (REPORT_HTML + ".tmp")
         tmp.write_text(html, encoding="utf-8")
         os.replace(tmp, out / REPORT_HTML)
+        made = plots_job.wait()  # the PDF embeds the files
         write_pdf(html, out, out / REPORT_PDF)
         if signing is not None:  # PAdES, before the DCC embeds report.pdf from disk
             signing.sign_pdf(out / REPORT_PDF)

@@ -47,10 +47,17 @@ def phases():
     import axiscal.artefacts.build as build
 
     spent: dict[str, float] = {}
-    plots_fn = "draw_plots" if hasattr(build, "draw_plots") else "render_plots"  # before issue 16: render_plots
+    # the plots: the time build_artefacts waits for them (start + wait: with plot processes, what is left
+    # after drawing them meanwhile); before: draw_plots, before issue 16: render_plots
+    plots_fn = next(n for n in ("start_plots", "draw_plots", "render_plots") if hasattr(build, n))
     names = {plots_fn: "plots", "write_pdf": "PDF (WeasyPrint)", "write_dcc": "DCC"}
-    for fn, label in names.items():
-        inner = getattr(build, fn)
+    targets = [(build, fn, label) for fn, label in names.items()]
+    if plots_fn == "start_plots":
+        from axiscal.artefacts.plotpool import PendingPlots
+
+        targets.append((PendingPlots, "wait", "plots"))
+    for owner, fn, label in targets:
+        inner = getattr(owner, fn)
 
         def timed(*a, _inner=inner, _label=label, **k):
             t = time.perf_counter()
@@ -59,7 +66,7 @@ def phases():
             finally:
                 spent[_label] = spent.get(_label, 0.0) + time.perf_counter() - t
 
-        setattr(build, fn, timed)
+        setattr(owner, fn, timed)
     return spent
 
 

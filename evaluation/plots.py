@@ -451,6 +451,20 @@ _lock = threading.Lock()  # one figure draws at a time (matplotlib's Figure.draw
 _layouts: OrderedDict[tuple[str, Hashable], _Layout] = OrderedDict()
 
 
+def plots_with_data(a: Analysis, kinds: Iterable[str] = PLOT_KINDS, *, env: Mapping[str, np.ndarray] | None = None,
+                    t0: float | None = None) -> list[str]:
+    """The kinds :func:`render_plots` draws for these data, in order, without drawing them (the
+    certificate can name its figures while they are drawn elsewhere). Unknown kinds: ValueError."""
+    made = []
+    for kind in kinds:
+        if kind not in _KINDS:
+            raise ValueError(f"unknown plot {kind!r} (choose from {', '.join(PLOT_KINDS)})")
+        take, key_of, _ = _KINDS[kind]
+        if key_of(take(a, env, t0)) is not None:
+            made.append(kind)
+    return made
+
+
 def plot_png(kind: str, a: Analysis, *, env: Mapping[str, np.ndarray] | None = None, t0: float | None = None,
              reuse: bool = True) -> bytes | None:
     """One kind's PNG bytes, or None when the data have nothing to show for it (no angles, no

@@ -7,6 +7,7 @@ import numpy as np
 
 from axiscal.artefacts import plotpool
 from axiscal.evaluation import analyze, make_points
+from axiscal.evaluation import plots
 from axiscal.evaluation.plots import PLOT_KINDS, render_plots
 from axiscal.worker.process import settings_from
 
@@ -51,3 +52,28 @@ def test_no_pool_without_processes_and_the_worker_command_passes_its_option(tmp_
     assert plotpool.start(0) is False and not plotpool.running()
     assert settings_from(None, data_dir=str(tmp_path))[2].plot_processes == 0  # off unless asked for
     assert settings_from(None, data_dir=str(tmp_path), plot_processes=2)[2].plot_processes == 2
+
+
+def test_start_plots_names_the_plots_before_drawing_and_the_pool_draws_them(tmp_path, monkeypatch):
+    """The certificate can name its figures while the pool draws them; this process draws none."""
+    a = _analysis()
+    env = {"time": np.arange(10.0) * 60, "air_temp_c": 20 + np.arange(10) * 0.01}
+    (tmp_path / "here").mkdir()
+    (tmp_path / "pool").mkdir()
+    here = render_plots(a, tmp_path / "here", PLOT_KINDS, env=env)
+    assert plotpool.start(2)
+    try:
+        with monkeypatch.context() as m:
+            def not_here(*args, **kwargs):
+                raise AssertionError("drawn in this process")
+
+            m.setattr(plots._Layout, "png", not_here)  # this process only: the pool's are their own
+            job = plotpool.start_plots(a, tmp_path / "pool", PLOT_KINDS, env=env)
+            assert job.kinds == list(here)  # known at once: the angles and environment have data, every kind
+            assert job.png("plot-runs.png") == here["runs"].read_bytes()  # this one waited for, alone
+            made = job.wait()
+        assert {k: p.read_bytes() for k, p in made.items()} == {k: p.read_bytes() for k, p in here.items()}
+    finally:
+        plotpool.stop()
+    job = plotpool.start_plots(a, tmp_path / "pool", ["runs", "angles"], env=None)  # no pool: drawn here, on wait
+    assert job.kinds == ["runs", "angles"] and list(job.wait()) == ["runs", "angles"]
