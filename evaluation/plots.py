@@ -24,7 +24,10 @@ so each kind's figure is built once per layout (:class:`_Layout`: which directio
 curves) and kept (:data:`_KEEP` layouts per process); a certificate only replaces the
 curves' data (``Line2D.set_data``, ``FillBetweenPolyCollection.set_data``), the texts and
 the limits (``Axes.relim`` + ``autoscale_view``: matplotlib's own autoscaling, as for a new
-figure), then draws. A figure is always built with placeholder data and then updated, so
+figure), then draws. The tick marks and grid lines are one artist per axis at the places
+matplotlib's ``AutoLocator`` gives (:class:`_Ticks`), the legends are drawn once per layout
+and their pixels put back (:class:`_Layout`), and texts come from kept glyph bitmaps
+(:mod:`.plottext`) — pixel for pixel what matplotlib draws without them (tests). A figure is always built with placeholder data and then updated, so
 the first certificate of a layout and the hundredth go through the same code: the same
 bytes (tests/evaluation/test_plots_reuse.py). Labels are plain Unicode (x̄ᵢ↑, µm, °C),
 not mathtext: its parser was a quarter of the drawing. The PNG is written by
@@ -99,6 +102,32 @@ def _style(ax, ylabel: str = DEVIATION_LABEL, xlabel: str = "target position (mm
     ax.set_axisbelow(True)
 
 
+def _tick_layer(ax, sides: Iterable[tuple[str, str]] = (("x", "bottom"), ("y", "left")), grid: bool = True):
+    """:class:`_Ticks` for ``sides`` of ``ax``, drawn by one artist of the axes (below the data,
+    as ``set_axisbelow``); returns its update (the tick positions for the current limits)."""
+    from matplotlib.artist import Artist
+
+    ticks = [_Ticks(ax, which, side, grid) for which, side in sides]
+
+    class Layer(Artist):
+        zorder = 0.5
+
+        def draw(self, renderer):
+            for t in ticks:
+                for artist in t.artists:
+                    artist.draw(renderer)
+
+    layer = Layer()
+    layer.set_in_layout(False)
+    ax.add_artist(layer)  # no Line2D or Collection of the axes: left out of relim/autoscaling
+
+    def update() -> None:
+        for t in ticks:
+            t.update()
+
+    return update
+
+
 def _rescale(*axes) -> None:
     """Data limits from the artists as they are now, then matplotlib's autoscaling (margins as
     for a new figure); an axis whose limits were set by hand keeps them."""
@@ -106,6 +135,61 @@ def _rescale(*axes) -> None:
         ax.relim()
     for ax in axes:
         ax.autoscale_view()
+
+
+class _Ticks:
+    """An axis' major tick marks and grid lines as two artists, placed where matplotlib's own
+    locator puts them (``AutoLocator``, asked once per certificate, then fixed for the draw).
+
+    matplotlib draws two Line2D per tick (mark, grid line) and asks the locator several times
+    per draw: with the axes' other work that was two thirds of drawing a plot. The labels stay
+    matplotlib's (its formatter, padding and label placement); only their positions are given."""
+
+    def __init__(self, ax, which: str, side: str, grid: bool) -> None:
+        from matplotlib import lines, markers
+        from matplotlib.collections import LineCollection
+        from matplotlib.ticker import AutoLocator
+
+        self.axis = ax.xaxis if which == "x" else ax.yaxis
+        self.which = which
+        self.locator = AutoLocator()
+        self.locator.set_axis(self.axis)
+        rc = __import__("matplotlib").rcParams
+        size, width, color = (rc[f"{which}tick.major.size"], rc[f"{which}tick.major.width"], rc[f"{which}tick.color"])
+        marker = {"bottom": markers.TICKDOWN, "left": markers.TICKLEFT, "right": markers.TICKRIGHT}[side]
+        trans = ax.get_xaxis_transform() if which == "x" else ax.get_yaxis_transform()
+        self.at = {"bottom": 0.0, "left": 0.0, "right": 1.0}[side]
+        self.marks = lines.Line2D([], [], linestyle="none", marker=marker, markersize=size, markeredgewidth=width,
+                                  color=color, markeredgecolor=color, transform=trans, clip_on=False, zorder=0.5,
+                                  label="_nolegend_")
+        self.grid = None
+        if grid:
+            self.grid = LineCollection([], colors="#dddddd", linewidths=0.6, transform=trans, zorder=0.5,
+                                       label="_nolegend_", antialiaseds=True)
+            self.grid.set_snap(True)
+        ax.tick_params(axis=which, which="major", **{side: False})
+        ax.grid(False, axis=which)
+        self.artists = [a for a in (self.grid, self.marks) if a is not None]
+        for artist in self.artists:
+            artist.set_figure(ax.get_figure(root=False))
+
+    def update(self) -> None:
+        """Tick positions for the limits as they are now (call after the last limit change)."""
+        self.axis.set_major_locator(self.locator)
+        lo, hi = sorted(self.axis.get_view_interval())
+        tol = (hi - lo) * 1e-10
+        locs = [v for v in self.locator() if lo - tol <= v <= hi + tol]  # what Axis._update_ticks draws
+        from matplotlib.ticker import FixedLocator
+
+        self.axis.set_major_locator(FixedLocator(locs))
+        if self.which == "x":
+            self.marks.set_data(locs, [self.at] * len(locs))
+            segments = [((v, 0.0), (v, 1.0)) for v in locs]
+        else:
+            self.marks.set_data([self.at] * len(locs), locs)
+            segments = [((0.0, v), (1.0, v)) for v in locs]
+        if self.grid is not None:
+            self.grid.set_segments(segments)
 
 
 def encode_png(rgb: np.ndarray, dpi: float = DPI) -> bytes:
@@ -200,6 +284,7 @@ def _build_bidirectional(key) -> tuple[Any, Update]:
         mean, = ax.plot(x0, x0, color=MEAN_COLOR, linestyle="--", linewidth=1.1, marker="o", markersize=2.5,
                         label=f"{XBAR_I} (mean)")
     _style(ax)
+    ticks = _tick_layer(ax)
     ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 0.50), frameon=False, borderaxespad=0.0)
     fig.text(0.775, 0.94, "ISO 230-2", fontsize=8, fontweight="bold", va="top")
     figures = fig.text(0.775, 0.87, "", fontsize=7.5, va="top", linespacing=1.5)
@@ -214,6 +299,7 @@ def _build_bidirectional(key) -> tuple[Any, Update]:
             mean.set_data(x, pos["mean_um"])
         figures.set_text(_metrics_text(a))
         _rescale(ax)
+        ticks()
 
     return fig, update
 
@@ -251,7 +337,7 @@ def _build_directional(key) -> tuple[Any, Update]:
         band = ax.fill_between(x0, x0, x0, color=c, alpha=0.15, linewidth=0)
         mean, = ax.plot(x0, x0, color=c, linewidth=1.6)
         _style(ax, ylabel=DEVIATION_LABEL if k == 0 else "")
-        panels.append((d, ax, runs, band, mean))
+        panels.append((d, ax, runs, band, mean, _tick_layer(ax)))
 
     def update(a: Analysis) -> None:
         p = a.points
@@ -263,18 +349,19 @@ def _build_directional(key) -> tuple[Any, Update]:
             lo = min(lo, float(np.min(pos[f"mean_{d}_minus_2s_um"])))
             hi = max(hi, float(np.max(pos[f"mean_{d}_plus_2s_um"])))
         pad = 0.06 * (hi - lo or 1.0)
-        for d, ax, runs, band, mean in panels:
+        for d, ax, runs, band, mean, ticks in panels:
             for line, run in zip(runs, _runs_of(a, d)):
                 line.set_data(*_run_curve(a, run, d))
             band.set_data(x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"])
             mean.set_data(x, pos[f"mean_{d}_um"])
             _rescale(ax)
             ax.set_ylim(lo - pad, hi + pad)
+            ticks()
             e = a.iso.metrics.get(f"E_{d}")
             r = a.iso.metrics.get(f"R_{d}")
             arrow = _UARROW[d]
             ax.set_title(f"{_WORD[d].capitalize()} ({arrow}): E{arrow} = {um(e)} µm, R{arrow} = {um(r)} µm",
-                         fontsize=7.5)
+                         fontsize=7.5, y=1.0)  # y given: no search for ticks above the axes (there are none)
 
     return fig, update
 
@@ -299,6 +386,7 @@ def _build_runs(key) -> tuple[Any, Update]:
     lines = [(run, d, ax.plot(x0, x0, color=color[run], linestyle="-" if d == "up" else "--", linewidth=1.0,
                               marker="^" if d == "up" else "v", markersize=3)[0]) for run, d in curves]
     _style(ax)
+    ticks = _tick_layer(ax)
     handles = [Line2D([], [], color=color[r], linewidth=1.2, label=f"run {r}") for r in runs]
     for d in dirs:
         handles.append(Line2D([], [], color="#444444", linestyle="-" if d == "up" else "--", linewidth=1.0,
@@ -310,6 +398,7 @@ def _build_runs(key) -> tuple[Any, Update]:
         for run, d, line in lines:
             line.set_data(*_run_curve(a, run, d))
         _rescale(ax)
+        ticks()
 
     return fig, update
 
@@ -347,6 +436,7 @@ def _build_angles(key) -> tuple[Any, Update]:
                 x0, x0, color=color, linestyle="none", marker="^" if d == "up" else "v", markersize=4.5,
                 markerfacecolor="none", markeredgewidth=0.8, label=f"{name} {_UARROW[d]}")[0]))
     _style(ax, ylabel="angle (µrad)")
+    ticks = _tick_layer(ax)
     ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False, borderaxespad=0.0)
 
     def update(a: Analysis) -> None:
@@ -354,6 +444,7 @@ def _build_angles(key) -> tuple[Any, Update]:
         for col, line in lines:
             line.set_data(ang.targets_mm, ang.positions[col])
         _rescale(ax)
+        ticks()
 
     return fig, update
 
@@ -400,6 +491,7 @@ def _build_environment(key) -> tuple[Any, Update]:
     _style(ax, ylabel="temperature (°C)", xlabel="time since the start of the test (min)", zero=False)
     ax.ticklabel_format(axis="y", useOffset=False)
     axes = [ax]
+    tick_updates = [_tick_layer(ax)]
     if "pressure_pa" in key:
         ax2 = ax.twinx()
         lines.append(("pressure_pa", ax2.plot(x0, x0, color="#7f7f7f", linewidth=1.0, linestyle="--",
@@ -408,6 +500,7 @@ def _build_environment(key) -> tuple[Any, Update]:
         ax2.tick_params(labelsize=7)
         ax2.ticklabel_format(axis="y", useOffset=False, style="plain")
         axes.append(ax2)
+        tick_updates.append(_tick_layer(ax2, (("y", "right"),), grid=False))
     ax.legend(handles=[line for _, line in lines], fontsize=6.5, loc="lower left", bbox_to_anchor=(0.0, 1.01),
               ncol=len(lines), frameon=False, borderaxespad=0.0)
 
@@ -416,6 +509,8 @@ def _build_environment(key) -> tuple[Any, Update]:
         for col, line in lines:
             line.set_data(minutes, cols[col])
         _rescale(*axes)
+        for ticks in tick_updates:
+            ticks()
 
     return fig, update
 
@@ -432,19 +527,47 @@ _KINDS: dict[str, tuple[Callable[..., Any], Callable[[Any], Hashable | None], Ca
 
 class _Layout:
     """One kind's figure for one layout key, with its canvas (whose renderer keeps matplotlib's
-    text-metrics cache) and the update that puts a certificate's data into it."""
+    text-metrics cache) and the update that puts a certificate's data into it.
 
-    __slots__ = ("canvas", "update")
+    The legends depend on the layout only, and sit outside the axes where nothing else draws:
+    they are drawn once, their pixels kept (``copy_from_bbox``) and put back after each draw
+    (``restore_region``) instead of being laid out again — a fifth of a plot's drawing.
+    ``static=False`` draws them every time (the test that the two are the same pixels)."""
 
-    def __init__(self, kind: str, key: Hashable) -> None:
+    __slots__ = ("canvas", "update", "regions", "static")
+
+    def __init__(self, kind: str, key: Hashable, *, static: bool = True) -> None:
         from .plottext import Canvas
 
         fig, self.update = _KINDS[kind][2](key)
         self.canvas = Canvas(fig)
+        self.regions: list[Any] | None = None
+        self.static = static
+
+    def _keep_legends(self) -> None:
+        from matplotlib.transforms import Bbox
+
+        fig = self.canvas.figure
+        legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None] + list(fig.legends)
+        self.canvas.draw()
+        renderer = self.canvas.get_renderer()
+        self.regions = []
+        for legend in legends:
+            (x0, y0), (x1, y1) = legend.get_window_extent(renderer).get_points()
+            box = Bbox.from_extents(np.floor(x0) - 2, np.floor(y0) - 2, np.ceil(x1) + 2, np.ceil(y1) + 2)
+            self.regions.append(self.canvas.copy_from_bbox(box))
+            legend.set_visible(False)
 
     def png(self, data: Any) -> bytes:
         self.update(data)
-        return _canvas_png(self.canvas)
+        if not self.static:
+            return _canvas_png(self.canvas)
+        if self.regions is None:
+            self._keep_legends()  # the first certificate of the layout: drawn with its legends once
+        self.canvas.draw()
+        for region in self.regions:
+            self.canvas.restore_region(region)
+        return encode_png(np.asarray(self.canvas.buffer_rgba())[..., :3], self.canvas.figure.dpi)
 
 
 _lock = threading.Lock()  # one figure draws at a time (matplotlib's Figure.draw holds a lock anyway)
@@ -466,9 +589,10 @@ def plots_with_data(a: Analysis, kinds: Iterable[str] = PLOT_KINDS, *, env: Mapp
 
 
 def plot_png(kind: str, a: Analysis, *, env: Mapping[str, np.ndarray] | None = None, t0: float | None = None,
-             reuse: bool = True) -> bytes | None:
+             reuse: bool = True, static: bool = True) -> bytes | None:
     """One kind's PNG bytes, or None when the data have nothing to show for it (no angles, no
-    environment readings). ``reuse=False``: a figure of its own, not kept (the same bytes)."""
+    environment readings). ``reuse=False``: a figure of its own, not kept (the same bytes);
+    ``static=False``: its legends drawn as any artist, not put back from the first draw (the same bytes)."""
     if kind not in _KINDS:
         raise ValueError(f"unknown plot {kind!r} (choose from {', '.join(PLOT_KINDS)})")
     take, key_of, _ = _KINDS[kind]
@@ -477,7 +601,7 @@ def plot_png(kind: str, a: Analysis, *, env: Mapping[str, np.ndarray] | None = N
     if key is None:
         return None
     if not reuse:
-        return _Layout(kind, key).png(data)
+        return _Layout(kind, key, static=static).png(data)
     with _lock:
         layout = _layouts.pop((kind, key), None) or _Layout(kind, key)
         _layouts[(kind, key)] = layout  # most recently used last

@@ -105,3 +105,12 @@ def test_a_text_drawn_from_kept_glyphs_is_the_text_drawn_anew():
     kept = dict(plottext._texts)
     again = {k: plot_png(k, a, env=env, reuse=False) for k in ("bidirectional", "environment")}  # every text replayed
     assert again == drawn and plottext._texts.keys() == kept.keys()
+
+
+def test_the_legends_put_back_from_the_first_draw_are_the_legends_drawn_anew():
+    """Legends are drawn once per layout and their pixels restored: nothing else may draw there."""
+    plots._layouts.clear()
+    for a, env in ((_analysis(7), _env(7)), (_analysis(9, runs=3, bidirectional=False), {
+            "time": np.arange(6.0) * 60, "air_temp_c": np.full(6, 20.0)})):
+        for k in PLOT_KINDS:
+            assert plot_png(k, a, env=env) == plot_png(k, a, env=env, reuse=False, static=False), k
