@@ -43,7 +43,8 @@ def slope(xs: list[float], ys: list[float]) -> float:
 
 
 def phases():
-    """Wall time per stage of build_artefacts, by wrapping the stage functions it calls."""
+    """Wall and CPU time (this process) per stage of build_artefacts, by wrapping the stage functions
+    it calls: ``spent[label]`` wall, ``spent["CPU " + label]`` CPU."""
     import axiscal.artefacts.build as build
 
     spent: dict[str, float] = {}
@@ -60,11 +61,12 @@ def phases():
         inner = getattr(owner, fn)
 
         def timed(*a, _inner=inner, _label=label, **k):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             try:
                 return _inner(*a, **k)
             finally:
                 spent[_label] = spent.get(_label, 0.0) + time.perf_counter() - t
+                spent["CPU " + _label] = spent.get("CPU " + _label, 0.0) + time.process_time() - c
 
         setattr(owner, fn, timed)
     return spent
@@ -114,8 +116,9 @@ def main(builds: int, warm: int, plots: str | None, processes: int) -> int:
     print(f"per artefact set, CPU s:  {stats(cpus)}")
     for label in ("plots", "PDF (WeasyPrint)", "DCC"):
         xs = [p.get(label, 0.0) for p in per_phase]
-        print(f"  {label:<18} wall s: {stats(xs)}")
-    other = [w - sum(p.values()) for w, p in zip(walls, per_phase)]
+        cs = [p.get("CPU " + label, 0.0) for p in per_phase]
+        print(f"  {label:<18} wall s: {stats(xs)}   CPU s: {stats(cs)}")
+    other = [w - sum(v for k, v in p.items() if not k.startswith("CPU ")) for w, p in zip(walls, per_phase)]
     print(f"  {'the rest':<18} wall s: {stats(other)}  (store read, analysis, data files, HTML, manifest)")
     step = max(1, builds // 10)
     print("RSS MB after n builds: " + " ".join(f"{i + 1}:{rss[i]:.1f}" for i in range(step - 1, builds, step)))
