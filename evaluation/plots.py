@@ -531,7 +531,9 @@ class _Layout:
 
     The legends depend on the layout only, and sit outside the axes where nothing else draws:
     they are drawn once, their pixels kept (``copy_from_bbox``) and put back after each draw
-    (``restore_region``) instead of being laid out again — a fifth of a plot's drawing.
+    (``restore_region``) instead of being laid out again — a fifth of a plot's drawing (the
+    blitting of matplotlib's guide "Faster rendering by using blitting", the other way round:
+    https://matplotlib.org/stable/users/explain/animations/blitting.html).
     ``static=False`` draws them every time (the test that the two are the same pixels)."""
 
     __slots__ = ("canvas", "update", "regions", "static")
