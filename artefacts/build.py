@@ -3,7 +3,8 @@ of ``axiscal report``, so regenerating years later gives the same numbers.
 
 Order of writing: ``results.json``, ``data.json`` and the compensation files (by the
 engine's :func:`~axiscal.evaluation.outputs.write_outputs`, exactly what ``axiscal
-analyze --out`` writes), the plots, ``report.html``, ``report.pdf``, ``certificate.dcc.xml`` (:mod:`..dcc`) and — last — the
+analyze --out`` writes), ``report.html``, the plots (with plot processes drawn meanwhile, from the
+start: :func:`.plotpool.start_plots`), ``report.pdf``, ``certificate.dcc.xml`` (:mod:`..dcc`) and — last — the
 manifest ``artefacts.json``. The manifest is the completion marker: a run directory
 without it (a worker killed half-way) is redone from the start.
 """
