@@ -66,6 +66,7 @@ PLOT_TITLES = {
 WIDTH_IN, HEIGHT_IN, DPI = 6.7, 3.1, 130
 
 UP_COLOR, DOWN_COLOR, MEAN_COLOR = "#1f5fa8", "#c0392b", "#222222"
+GRID_COLOR, GRID_WIDTH = "#dddddd", 0.6
 _RUN_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
                "#bcbd22", "#17becf")
 
@@ -96,7 +97,7 @@ def _style(ax, ylabel: str = DEVIATION_LABEL, xlabel: str = "target position (mm
     ax.set_xlabel(xlabel, fontsize=8)
     ax.set_ylabel(ylabel, fontsize=8)
     ax.tick_params(labelsize=7)
-    ax.grid(True, color="#dddddd", linewidth=0.6)
+    ax.grid(True, color=GRID_COLOR, linewidth=GRID_WIDTH)
     if zero:
         ax.axhline(0.0, color="#999999", linewidth=0.7, zorder=1)
     ax.set_axisbelow(True)
@@ -128,6 +129,16 @@ def _tick_layer(ax, sides: Iterable[tuple[str, str]] = (("x", "bottom"), ("y", "
     return update
 
 
+def _set_band(band, x, lo, hi) -> None:
+    """New bounds of a ``fill_between`` band (``FillBetweenPolyCollection.set_data``, matplotlib ≥ 3.10;
+    before it one polygon along ``lo`` and back along ``hi``)."""
+    if hasattr(band, "set_data"):
+        band.set_data(x, lo, hi)
+    else:  # pragma: no cover - matplotlib 3.8/3.9
+        x, lo, hi = (np.asarray(v, dtype=np.float64) for v in (x, lo, hi))
+        band.set_verts([np.column_stack([np.r_[x, x[::-1]], np.r_[lo, hi[::-1]]])])
+
+
 def _rescale(*axes) -> None:
     """Data limits from the artists as they are now, then matplotlib's autoscaling (margins as
     for a new figure); an axis whose limits were set by hand keeps them."""
@@ -146,6 +157,7 @@ class _Ticks:
     matplotlib's (its formatter, padding and label placement); only their positions are given."""
 
     def __init__(self, ax, which: str, side: str, grid: bool) -> None:
+        import matplotlib
         from matplotlib import lines, markers
         from matplotlib.collections import LineCollection
         from matplotlib.ticker import AutoLocator
@@ -154,7 +166,7 @@ class _Ticks:
         self.which = which
         self.locator = AutoLocator()
         self.locator.set_axis(self.axis)
-        rc = __import__("matplotlib").rcParams
+        rc = matplotlib.rcParams
         size, width, color = (rc[f"{which}tick.major.size"], rc[f"{which}tick.major.width"], rc[f"{which}tick.color"])
         marker = {"bottom": markers.TICKDOWN, "left": markers.TICKLEFT, "right": markers.TICKRIGHT}[side]
         trans = ax.get_xaxis_transform() if which == "x" else ax.get_yaxis_transform()
@@ -164,14 +176,14 @@ class _Ticks:
                                   label="_nolegend_")
         self.grid = None
         if grid:
-            self.grid = LineCollection([], colors="#dddddd", linewidths=0.6, transform=trans, zorder=0.5,
+            self.grid = LineCollection([], colors=GRID_COLOR, linewidths=GRID_WIDTH, transform=trans, zorder=0.5,
                                        label="_nolegend_", antialiaseds=True)
             self.grid.set_snap(True)
         ax.tick_params(axis=which, which="major", **{side: False})
         ax.grid(False, axis=which)
         self.artists = [a for a in (self.grid, self.marks) if a is not None]
         for artist in self.artists:
-            artist.set_figure(ax.get_figure(root=False))
+            artist.set_figure(ax.figure)
 
     def update(self) -> None:
         """Tick positions for the limits as they are now (call after the last limit change)."""
@@ -293,7 +305,7 @@ def _build_bidirectional(key) -> tuple[Any, Update]:
         pos = a.iso.positions
         x = pos["target_mm"]
         for d in dirs:
-            fills[d].set_data(x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"])
+            _set_band(fills[d], x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"])
             means[d].set_data(x, pos[f"mean_{d}_um"])
         if mean is not None:
             mean.set_data(x, pos["mean_um"])
@@ -352,7 +364,7 @@ def _build_directional(key) -> tuple[Any, Update]:
         for d, ax, runs, band, mean, ticks in panels:
             for line, run in zip(runs, _runs_of(a, d)):
                 line.set_data(*_run_curve(a, run, d))
-            band.set_data(x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"])
+            _set_band(band, x, pos[f"mean_{d}_minus_2s_um"], pos[f"mean_{d}_plus_2s_um"])
             mean.set_data(x, pos[f"mean_{d}_um"])
             _rescale(ax)
             ax.set_ylim(lo - pad, hi + pad)
