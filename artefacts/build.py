@@ -194,8 +194,8 @@ def build_artefacts(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[
         tmp = out / (REPORT_HTML + ".tmp")
         tmp.write_text(html, encoding="utf-8")
         os.replace(tmp, out / REPORT_HTML)
-        made = plots_job.wait()  # the PDF embeds the files
-        write_pdf(html, out, out / REPORT_PDF)
+        write_pdf(html, out, out / REPORT_PDF, images=plots_job.png)  # waits for each plot when it lays it out
+        made = plots_job.wait()
         if signing is not None:  # PAdES, before the DCC embeds report.pdf from disk
             signing.sign_pdf(out / REPORT_PDF)
         names += [REPORT_HTML, REPORT_PDF]

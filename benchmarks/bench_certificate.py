@@ -44,7 +44,8 @@ def slope(xs: list[float], ys: list[float]) -> float:
 
 def phases():
     """Wall and CPU time (this process) per stage of build_artefacts, by wrapping the stage functions
-    it calls: ``spent[label]`` wall, ``spent["CPU " + label]`` CPU."""
+    it calls: ``spent[label]`` wall, ``spent["CPU " + label]`` CPU; a stage's own time (the PDF's
+    without the plots it waits for inside)."""
     import axiscal.artefacts.build as build
 
     spent: dict[str, float] = {}
@@ -57,16 +58,23 @@ def phases():
         from axiscal.artefacts.plotpool import PendingPlots
 
         targets.append((PendingPlots, "wait", "plots"))
+    stack: list[list[float]] = []
     for owner, fn, label in targets:
         inner = getattr(owner, fn)
 
         def timed(*a, _inner=inner, _label=label, **k):
             t, c = time.perf_counter(), time.process_time()
+            stack.append([0.0, 0.0])  # time of the stages nested in this one (the PDF asks for each plot)
             try:
                 return _inner(*a, **k)
             finally:
-                spent[_label] = spent.get(_label, 0.0) + time.perf_counter() - t
-                spent["CPU " + _label] = spent.get("CPU " + _label, 0.0) + time.process_time() - c
+                dt, dc = time.perf_counter() - t, time.process_time() - c
+                inner_t, inner_c = stack.pop()
+                spent[_label] = spent.get(_label, 0.0) + dt - inner_t
+                spent["CPU " + _label] = spent.get("CPU " + _label, 0.0) + dc - inner_c
+                if stack:
+                    stack[-1][0] += dt
+                    stack[-1][1] += dc
 
         setattr(owner, fn, timed)
     return spent

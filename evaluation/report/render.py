@@ -18,6 +18,7 @@ import threading
 from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 TEMPLATES = Path(__file__).with_name("templates")
@@ -62,20 +63,20 @@ _IMG = re.compile(r'src="([A-Za-z0-9_.\-]+\.png)"')
 BASE_URL = "https://certificate.axiscal.invalid/"
 
 
-def inline_images(html: str, base_dir: str | os.PathLike[str]) -> str:
+def inline_images(html: str, base_dir: str | os.PathLike[str], images: Callable[[str], bytes] | None = None) -> str:
     """The plots as ``data:`` URIs (the fallback for a WeasyPrint without the ``URLFetcher``
     class API, before v68): the same location-independent PDF, but WeasyPrint then parses
     and hashes every image's base64 text."""
     base = Path(base_dir)
 
     def sub(m: re.Match) -> str:
-        data = base64.b64encode((base / m.group(1)).read_bytes()).decode("ascii")
+        data = base64.b64encode(images(m.group(1)) if images else (base / m.group(1)).read_bytes()).decode("ascii")
         return f'src="data:image/png;base64,{data}"'
 
     return _IMG.sub(sub, html)
 
 
-def _fetcher(html: str, base_dir: str | os.PathLike[str]):
+def _fetcher(html: str, base_dir: str | os.PathLike[str], images: Callable[[str], bytes] | None = None):
     """A WeasyPrint URL fetcher that serves the document's own images (``src="plot-*.png"``,
     read from ``base_dir``) from memory and refuses every other URL: a certificate never
     reads the network or another file. A ``URLFetcher`` subclass with its own ``fetch``
@@ -84,13 +85,14 @@ def _fetcher(html: str, base_dir: str | os.PathLike[str]):
     from weasyprint.urls import URLFetcher, URLFetcherResponse
 
     base = Path(base_dir)
-    files = {BASE_URL + name: (base / name).read_bytes() for name in dict.fromkeys(_IMG.findall(html))}
+    read = images or (lambda name: (base / name).read_bytes())
+    names = {BASE_URL + name: name for name in _IMG.findall(html)}
 
     class _RunFiles(URLFetcher):
         def fetch(self, url, headers=None):
-            if url not in files:
+            if url not in names:
                 raise ValueError(f"not one of the certificate's own images: {url}")
-            return URLFetcherResponse(url, files[url], {"Content-Type": "image/png"})
+            return URLFetcherResponse(url, read(names[url]), {"Content-Type": "image/png"})
 
     return _RunFiles()
 
@@ -184,17 +186,20 @@ def gc_paused():
             gc.enable()
 
 
-def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLike[str]) -> Path:
+def write_pdf(html: str, base_dir: str | os.PathLike[str], path: str | os.PathLike[str], *,
+              images: Callable[[str], bytes] | None = None) -> Path:
     """Render ``html`` (images relative to ``base_dir``) to ``path`` (temp file + rename:
-    a reader never sees half a PDF)."""
+    a reader never sees half a PDF). ``images``: name → PNG bytes, called when WeasyPrint
+    builds the image's box (after the style cascade), so plots still being drawn elsewhere
+    (:class:`axiscal.artefacts.plotpool.PendingPlots`) are waited for only then."""
     import weasyprint
 
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     if hasattr(weasyprint.urls, "URLFetcherResponse"):
-        source = {"string": html, "base_url": BASE_URL, "url_fetcher": _fetcher(html, base_dir)}
+        source = {"string": html, "base_url": BASE_URL, "url_fetcher": _fetcher(html, base_dir, images)}
     else:  # pragma: no cover - WeasyPrint < 68
-        source = {"string": inline_images(html, base_dir), "base_url": "about:blank"}
+        source = {"string": inline_images(html, base_dir, images), "base_url": "about:blank"}
     with _PDF_LOCK, gc_paused():
         _embed_png_as_is()
         weasyprint.HTML(**source).write_pdf(str(tmp), font_config=font_config())

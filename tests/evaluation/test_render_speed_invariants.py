@@ -151,3 +151,19 @@ def test_only_plain_8_bit_rgb_or_grey_pngs_are_taken_as_they_are(tmp_path):
     interlaced = bytearray(png("RGB"))
     interlaced[28] = 1  # IHDR interlace method: Adam7
     assert png_idat(bytes(interlaced)) is None and png_idat(b"not a png") is None
+
+
+def test_images_are_asked_for_when_laid_out_not_read_from_disk(tmp_path):
+    """The plots may still be drawing elsewhere (artefacts/plotpool.PendingPlots.png): write_pdf
+    asks its ``images`` callable once per image name and never reads the directory."""
+    src = _png(tmp_path / "drawn-elsewhere.png", (200, 30, 30)).read_bytes()
+    asked: list[str] = []
+
+    def images(name: str) -> bytes:
+        asked.append(name)
+        return src
+
+    html = '<html><body><p>E = 3.2 µm</p><img src="plot-a.png"><img src="plot-b.png"></body></html>'
+    write_pdf(html, tmp_path / "no-such-dir", tmp_path / "r.pdf", images=images)
+    assert sorted(asked) == ["plot-a.png", "plot-b.png"]
+    assert _images(tmp_path / "r.pdf") == 2
