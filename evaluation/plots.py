@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from axiscal.schemas.metrics import ISO_METRICS, plain
+from axiscal.schemas.metrics import ENVIRONMENT, ISO_METRICS, plain
 
 from .analysis import Analysis
 
@@ -82,6 +82,8 @@ DEVIATION_LABEL = f"deviation {X_IJ} (µm)"
 #: Layouts kept per process (figure + Agg canvas, ~2 MB each): a worker's certificates share a few
 _KEEP = 10
 _PLACEHOLDER = np.array([0.0, 1.0])
+#: air pressure as people read it (hPa), the one table of the CLI, certificate and viewer
+_PRESSURE = ENVIRONMENT["pressure_pa"]
 
 
 def _figure(height_in: float = HEIGHT_IN):
@@ -489,7 +491,8 @@ def _key_environment(series) -> Hashable | None:
 
 
 def _build_environment(key) -> tuple[Any, Update]:
-    """Temperatures (°C, left axis) and air pressure (Pa, right axis) over the test time (min).
+    """Temperatures (°C, left axis) and air pressure (hPa, right axis: the contract's Pa read as
+    :data:`axiscal.schemas.metrics.ENVIRONMENT` says, as on the certificate) over the test time (min).
 
     ``env`` columns: ``time`` (s), ``air_temp_c``, optional ``material_temp_c``,
     ``pressure_pa`` (NaN where a sensor had no value)."""
@@ -508,7 +511,7 @@ def _build_environment(key) -> tuple[Any, Update]:
         ax2 = ax.twinx()
         lines.append(("pressure_pa", ax2.plot(x0, x0, color="#7f7f7f", linewidth=1.0, linestyle="--",
                                                label="air pressure")[0]))
-        ax2.set_ylabel("air pressure (Pa)", fontsize=8)
+        ax2.set_ylabel(f"air pressure ({_PRESSURE.unit})", fontsize=8)
         ax2.tick_params(labelsize=7)
         ax2.ticklabel_format(axis="y", useOffset=False, style="plain")
         axes.append(ax2)
@@ -519,7 +522,7 @@ def _build_environment(key) -> tuple[Any, Update]:
     def update(series) -> None:
         minutes, cols = series
         for col, line in lines:
-            line.set_data(minutes, cols[col])
+            line.set_data(minutes, cols[col] * _PRESSURE.scale if col == "pressure_pa" else cols[col])
         _rescale(*axes)
         for ticks in tick_updates:
             ticks()
