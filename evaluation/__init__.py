@@ -51,23 +51,38 @@ Errors
     one line naming the file, row/line and column.
 """
 
-from .analysis import Analysis, AnalysisOptions, analyze, load_input
-from .angles import AngleResult, evaluate_angles
-from .compensation import CompensationTables, compensation_table
-from .environment import summarize_environment
-from .errors import InputError
-from .iso230_2 import IsoResult, PositionTable, evaluate
-from .legacy import LegacyImport, LegacyOptions, infer_points, is_legacy_file, read_legacy
-from .outputs import OUTPUT_FILES, data_document, results_document, summary_document, write_outputs
-from .points import Points, as_points, load_points, make_points
-from .thermal import correct_to_reference
-from .vdi3441 import VdiResult, evaluate_vdi3441
+#: exported name -> the module that defines it: loaded on first use (PEP 562), so that
+#: ``from axiscal.evaluation.analysis import analyze`` does not import the legacy reader,
+#: the controller files and the conformity statement a points table does not need (issue 16)
+_EXPORTS = {
+    **dict.fromkeys(("Analysis", "AnalysisOptions", "analyze", "load_input"), ".analysis"),
+    **dict.fromkeys(("AngleResult", "evaluate_angles"), ".angles"),
+    **dict.fromkeys(("CompensationTables", "compensation_table"), ".compensation"),
+    "summarize_environment": ".environment",
+    "InputError": ".errors",
+    **dict.fromkeys(("IsoResult", "PositionTable", "evaluate"), ".iso230_2"),
+    **dict.fromkeys(("LegacyImport", "LegacyOptions", "infer_points", "is_legacy_file", "read_legacy"), ".legacy"),
+    **dict.fromkeys(("OUTPUT_FILES", "data_document", "results_document", "summary_document", "write_outputs"),
+                    ".outputs"),
+    **dict.fromkeys(("Points", "as_points", "load_points", "make_points"), ".points"),
+    "correct_to_reference": ".thermal",
+    **dict.fromkeys(("VdiResult", "evaluate_vdi3441"), ".vdi3441"),
+}
 
-__all__ = [
-    "OUTPUT_FILES", "AngleResult", "Analysis", "AnalysisOptions", "CompensationTables", "InputError", "IsoResult",
-    "LegacyImport", "LegacyOptions", "Points", "PositionTable", "VdiResult", "analyze", "as_points",
-    "compensation_table", "correct_to_reference", "data_document", "evaluate", "evaluate_angles", "evaluate_vdi3441",
-    "infer_points", "is_legacy_file", "load_input", "load_points", "make_points",
-    "read_legacy", "results_document", "summarize_environment",
-    "summary_document", "write_outputs",
-]
+
+def __getattr__(name: str) -> object:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
+
+
+__all__ = sorted(_EXPORTS)

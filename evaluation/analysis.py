@@ -8,19 +8,22 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .angles import AngleResult, angle_convention, apply_beam_sign, evaluate_angles
 from .compensation import CompensationTables, compensation_table
 from .conformance import Verdict, assess
-from .conformity import ConformityRequest
 from .environment import summarize_environment
 from .errors import InputError
 from .iso230_2 import IsoResult, evaluate
-from .legacy import LegacyImport, LegacyOptions, is_legacy_file, read_legacy
+from .legacyformat import is_legacy_file
 from .points import Points, ReadOptions, as_points, load_points
 from .thermal import correct_to_reference
 from .vdi3441 import VdiResult, evaluate_vdi3441
+
+if TYPE_CHECKING:  # the legacy reader and the conformity statement load only for the inputs that need them
+    from .conformity import ConformityRequest
+    from .legacy import LegacyImport, LegacyOptions
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +100,8 @@ def load_input(path: str | os.PathLike[str], *, legacy: bool | None = None,
     if legacy is None:
         legacy = is_legacy_file(path)
     if legacy:
+        from .legacy import read_legacy
+
         imp = read_legacy(path, legacy_options, separator=ro.separator, decimal=ro.decimal,
                           max_deviation_um=ro.max_deviation_um)
         return imp.points, imp

@@ -75,23 +75,10 @@ from dataclasses import replace as _dc_replace
 from .csvdialect import check_unique, header_fields, not_text_reason, read_sample, sniff
 from .dwells import Detection, find_dwells, part_means
 from .errors import InputError
+from .legacyformat import COLUMN_SPELLINGS as _COLUMN_SPELLINGS
+from .legacyformat import MAGIC, is_legacy_file  # noqa: F401 (re-exported: the reader's public names)
 from .plausible import check_points
 from .points import MAX_DEVIATION_UM, Points, make_points
-
-MAGIC = "axiscal legacy time-series"
-
-_COLUMN_SPELLINGS: dict[str, tuple[str, ...]] = {
-    "time_s": ("time_s", "time", "t", "t_s", "timestamp"),
-    "ch1": ("ch1", "ch1_mm", "ch1_um", "channel1", "x1"),
-    "ch2": ("ch2", "ch2_mm", "ch2_um", "channel2", "x2"),
-    "ch3": ("ch3", "ch3_mm", "ch3_um", "channel3", "x3"),
-    "air_temp_c": ("temperature_c", "temperature", "air_temp_c", "temp_c", "temp"),
-    "pressure_pa": ("pressure_pa", "pressure", "air_pressure_pa"),
-    "wavelength_nm": ("wavelength_nm", "wavelength"),
-    "humidity_pct": ("humidity_pct", "humidity"),
-    "material_temp_c": ("material_temp_c",),
-}
-
 
 @dataclass(frozen=True, slots=True)
 class LegacyOptions:
@@ -151,25 +138,6 @@ class LegacyImport:
 
 
 # ---------------------------------------------------------------- reading
-
-
-def is_legacy_file(path: str | os.PathLike[str]) -> bool:
-    """True for a text file whose header says it is a legacy export, or whose columns are
-    a time series (a time and a channel column, no ``target_mm``)."""
-    try:
-        with open(path, encoding="utf-8-sig", errors="replace") as fh:
-            head = [fh.readline() for _ in range(64)]
-    except OSError:
-        return False
-    if any(MAGIC in line.lower() for line in head if line.startswith("#")):
-        return True
-    if head and head[0].startswith("PAR1"):
-        return False
-    names = next((line for line in head if line.strip() and not line.startswith("#")), "")
-    cols = {c.strip().lower() for c in names.replace(";", ",").replace("\t", ",").split(",")}
-    has_time = bool(cols & set(_COLUMN_SPELLINGS["time_s"]))
-    has_ch = bool(cols & (set(_COLUMN_SPELLINGS["ch2"]) | set(_COLUMN_SPELLINGS["ch1"])))
-    return has_time and has_ch and "target_mm" not in cols
 
 
 def _parse_header(lines: Sequence[str]) -> dict[str, str]:
@@ -578,24 +546,6 @@ def _runs(target: np.ndarray, up: np.ndarray) -> np.ndarray:
     run = np.empty(key.size, dtype=np.int64)
     run[order] = np.arange(key.size) - group_start + 1
     return run
-
-
-# ---------------------------------------------------------------- the statement in the output
-
-
-def import_document(points: Points, legacy: LegacyImport | None) -> dict[str, Any]:
-    """How the input was read, for ``analyze --json`` (key ``import``): the format and dialect
-    (``read_as``: "separator ';', decimal ',', BOM"), and for a time series the stillness
-    thresholds used and every dwell that is not a point, with its time span and reason."""
-    doc: dict[str, Any] = dict(points.read_as) if points.read_as else {"format": "table"}
-    if legacy is not None:
-        doc["dwells"] = legacy.dwells
-        doc["points"] = len(legacy.points)
-        if legacy.detection is not None:
-            doc["detection"] = legacy.detection.as_dict()
-            doc["detection_text"] = legacy.detection.describe()
-        doc["ignored"] = [d.as_dict() for d in legacy.ignored_dwells]
-    return doc
 
 
 # ---------------------------------------------------------------- writing (examples, tests)

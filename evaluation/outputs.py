@@ -43,26 +43,29 @@ Non-finite numbers (a sensor missing at one point) are written as ``null``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .analysis import Analysis
-from axiscal.controllers import TableError
-from axiscal.controllers.files import ControllerOptions, controller_files
-
-from .errors import InputError
 from .conformance import conformance_document
-from .conformity import conformity_document
+from .errors import InputError
+from .points import Points
+
+if TYPE_CHECKING:  # the controller files and the conformity statement load with the files that need them
+    from axiscal.controllers.files import ControllerOptions
+
+    from .legacy import LegacyImport
 
 FORMAT_VERSION = 1
 
 
 def _clean(x: Any) -> Any:
     if isinstance(x, float):
-        return x if np.isfinite(x) else None
+        return x if math.isfinite(x) else None
     if isinstance(x, dict):
         return {k: _clean(v) for k, v in x.items()}
     if isinstance(x, list):
@@ -94,6 +97,7 @@ def results_document(a: Analysis, meta: dict[str, Any] | None = None, start: dic
         "options": dataclasses.asdict(a.options),
         "meta": dict(meta or a.meta),
     }
+    from .conformity import conformity_document
     from .uncertainty import uncertainty_section  # gtc loads with the first document, not with the CLI
     from .traceability import stated_budget_inputs, traceability_sections
 
@@ -188,6 +192,22 @@ def runs_data(a: Analysis) -> list[dict[str, Any]]:
     return out
 
 
+def import_document(points: Points, legacy: LegacyImport | None) -> dict[str, Any]:
+    """How the input was read, for ``analyze --json`` (key ``import``): the format and dialect
+    (``read_as``: "separator ';', decimal ',', BOM"), and for a time series the stillness
+    thresholds used and every dwell that is not a point, with its time span and reason."""
+    doc: dict[str, Any] = dict(points.read_as) if points.read_as else {"format": "table"}
+    if legacy is not None:
+        doc["dwells"] = legacy.dwells
+        doc["points"] = len(legacy.points)
+        if legacy.detection is not None:
+            doc["detection"] = legacy.detection.as_dict()
+            doc["detection_text"] = legacy.detection.describe()
+        doc["ignored"] = [d.as_dict() for d in legacy.ignored_dwells]
+    return doc
+
+
+
 def summary_document(a: Analysis) -> dict[str, Any]:
     """What ``axiscal analyze --json`` prints: metrics (µm), the per-position table and the rest."""
     pos = a.iso.positions.records()
@@ -215,8 +235,6 @@ def summary_document(a: Analysis) -> dict[str, Any]:
         doc["angles"] = dict(a.angles.metrics)
         doc["angle_convention"] = dict(a.angle_convention)
     doc["compensation"] = a.compensation.to_dict()
-    from .legacy import import_document
-
     doc["import"] = import_document(a.raw_points, a.legacy)
     if a.legacy is not None:
         doc["legacy"] = {"samples": a.legacy.samples, "dwells": a.legacy.dwells, "ignored": list(a.legacy.ignored)}
@@ -256,6 +274,9 @@ def write_outputs(a: Analysis, out_dir: str | os.PathLike[str], *, acs_axis: int
     any file is written (``refused="raise"``), or — ``refused="note"`` — that file holds
     one comment line saying why (see :func:`~axiscal.controllers.files.controller_files`).
     """
+    from axiscal.controllers import TableError
+    from axiscal.controllers.files import ControllerOptions, controller_files
+
     opts = controller or ControllerOptions()
     if acs_axis is not None:
         opts = dataclasses.replace(opts, acs_axis=acs_axis)

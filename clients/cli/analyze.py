@@ -72,7 +72,6 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     (up/down, +/-, forward/backward) and actual_mm or deviation_um.
     """
     from axiscal.evaluation.analysis import AnalysisOptions, analyze as run_analysis, load_input
-    from axiscal.controllers.files import ControllerOptions
     from axiscal.evaluation.errors import InputError
 
     read_options = _read_options(separator, decimal, max_deviation, beam_sign, datum)
@@ -81,12 +80,6 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
             raise BadInput(f"{name} must be positive, got {value}")
     if comp_step is not None and not comp_step > 0:
         raise BadInput(f"--comp-step must be positive, got {comp_step}")
-    limits = {k: v for k, v in (("acs_max_points", acs_max_points), ("siemens_max_points", siemens_max_points))
-              if v is not None}
-    machines = ControllerOptions(step_mm=comp_step, reference_mm=reference_point, acs_axis=acs_axis,
-                                 siemens_axis=siemens_axis, fanuc_axis=fanuc_axis,
-                                 fanuc_reference_number=fanuc_reference_number,
-                                 fanuc_increment_system=fanuc_increment_system, **limits)
     if beam_sign == 0:
         raise BadInput("--beam-sign must be 1 or -1, got 0")
     opts = AnalysisOptions(reference_c=reference_temp, expansion_ppm_per_k=expansion, datum_mm=datum,
@@ -101,8 +94,15 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
         raise BadInput(f"{path}: cannot read ({exc.strerror or exc})") from None
 
     if out is not None:
+        from axiscal.controllers.files import ControllerOptions  # only the files need it (issue 16: a lean --json)
         from axiscal.evaluation.outputs import write_outputs
 
+        limits = {k: v for k, v in (("acs_max_points", acs_max_points), ("siemens_max_points", siemens_max_points))
+                  if v is not None}
+        machines = ControllerOptions(step_mm=comp_step, reference_mm=reference_point, acs_axis=acs_axis,
+                                     siemens_axis=siemens_axis, fanuc_axis=fanuc_axis,
+                                     fanuc_reference_number=fanuc_reference_number,
+                                     fanuc_increment_system=fanuc_increment_system, **limits)
         try:
             written = write_outputs(result, out, controller=machines)
         except InputError as exc:

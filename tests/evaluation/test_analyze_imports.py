@@ -1,0 +1,69 @@
+"""``axiscal analyze`` imports only what its input needs (issue 16 goal 5: start-up is most of
+its time on a million rows): one fresh interpreter per input kind, its ``sys.modules`` checked."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+#: never on the analyze path of a points table (--json, no --out)
+NEVER = ("matplotlib", "zenoh", "weasyprint", "jinja2", "gtc", "asyncio",
+         "axiscal.bus", "axiscal.daemon", "axiscal.store", "axiscal.worker", "axiscal.artefacts", "axiscal.controllers",
+         "axiscal.evaluation.legacy", "axiscal.evaluation.dwells", "axiscal.evaluation.conformity",
+         "axiscal.evaluation.plots", "axiscal.evaluation.report", "axiscal.evaluation.uncertainty")
+
+CODE = """\
+import sys
+from axiscal.clients.cli import main
+sys.argv = ['axiscal', 'analyze', sys.argv[1], '--json']
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+sys.stderr.write(' '.join(sorted(sys.modules)))
+"""
+
+
+def _modules(path: Path) -> set[str]:
+    p = subprocess.run([sys.executable, "-c", CODE, str(path)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and p.stdout.lstrip().startswith("{"), p.stderr[-2000:]
+    return set(p.stderr.split())
+
+
+def _big_csv(path: Path) -> Path:
+    """Just over the size that goes through polars (points.BIG_CSV_BYTES)."""
+    from axiscal.evaluation.points import BIG_CSV_BYTES
+
+    rows, n = ["target_mm,run,direction,actual_mm\n"], 0
+    size = len(rows[0])
+    while size <= BIG_CSV_BYTES:
+        t, r = 10.0 * (n % 10 + 1), n // 20 + 1
+        row = f"{t},{r},{'up' if n % 20 < 10 else 'down'},{t + 1e-6 * (n % 7):.7f}\n"
+        rows.append(row)
+        size, n = size + len(row), n + 1
+    path.write_text("".join(rows))
+    return path
+
+
+@pytest.mark.parametrize("kind, also_never", [
+    ("small csv", ("polars", "pyarrow")),
+    ("parquet", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas")),
+    ("big csv", ("pyarrow",)),
+])
+def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, also_never: tuple[str, ...]):
+    if kind == "small csv":
+        path = shutil.copy(EXAMPLES / "points-10x5.csv", tmp_path / "p.csv")
+    elif kind == "parquet":
+        path = shutil.copy(EXAMPLES / "points-10x5.parquet", tmp_path / "p.parquet")
+    else:
+        path = _big_csv(tmp_path / "big.csv")
+    loaded = _modules(Path(path))
+    assert "axiscal.evaluation.iso230_2" in loaded  # it did evaluate
+    unwanted = sorted(m for m in loaded if any(m == n or m.startswith(n + ".") for n in (*NEVER, *also_never)))
+    assert unwanted == []
