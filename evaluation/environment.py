@@ -30,7 +30,9 @@ def summarize_environment(columns: Mapping[str, np.ndarray], reference_c: float 
         if values is None:
             continue
         v = np.asarray(values, dtype=np.float64)
-        v = v[np.isfinite(v)]
+        finite = np.isfinite(v)
+        if not finite.all():  # a copy only when a sensor was missing somewhere
+            v = v[finite]
         if v.size == 0:
             continue
         out[f"{name}_mean"] = float(np.mean(v))

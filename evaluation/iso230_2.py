@@ -93,14 +93,33 @@ class _DirStats:
     s: np.ndarray
 
 
-def _direction_stats(ti: np.ndarray, dev: np.ndarray, m: int) -> _DirStats:
-    n = np.bincount(ti, minlength=m)
+def _direction_stats(ti: np.ndarray, up: np.ndarray, dev: np.ndarray, m: int) -> dict[str, _DirStats]:
+    """Per target and direction: count, mean and standard deviation (n − 1) of the deviations.
+
+    One pass over the rows for both directions, keyed target · 2 + up: ``np.bincount`` adds
+    each bin's rows in row order, so every sum is the one of that direction's rows alone
+    (issue 16: no copy of each direction's rows; the same numbers bit for bit).
+    """
+    key = ti * 2
+    key += up
+    n = np.bincount(key, minlength=2 * m)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.bincount(ti, weights=dev, minlength=m) / n
-        resid = dev - mean[ti]  # two passes: exact enough to agree with hand sums to 1e-12 µm
-        ss = np.bincount(ti, weights=resid * resid, minlength=m)
+        mean = np.bincount(key, weights=dev, minlength=2 * m) / n
+        resid = mean[key]
+        np.subtract(dev, resid, out=resid)  # two passes: exact enough to agree with hand sums to 1e-12 µm
+        np.multiply(resid, resid, out=resid)
+        ss = np.bincount(key, weights=resid, minlength=2 * m)
         s = np.sqrt(ss / (n - 1))
-    return _DirStats(n, mean, s)
+    return {d: _DirStats(n[k::2], mean[k::2], s[k::2]) for d, k in (("up", 1), ("down", 0))}
+
+
+def distinct_runs(run: np.ndarray) -> np.ndarray:
+    """``np.unique(run)`` of integers, by a count when their span is small (no sort of every row)."""
+    r0 = int(run.min())
+    span = int(run.max()) - r0 + 1
+    if span > 4 * run.size + 1024:
+        return np.unique(run)
+    return np.flatnonzero(np.bincount(run - r0, minlength=span)) + r0
 
 
 def _check_counts(targets: np.ndarray, n: np.ndarray, direction: str, source: str) -> None:
@@ -122,12 +141,11 @@ def evaluate(points: Points | Any) -> IsoResult:
     m = targets.shape[0]
     dirs = pts.directions
     cols: dict[str, np.ndarray] = {"target_mm": targets}
+    both = _direction_stats(ti, pts.up, pts.deviation_um, m)
     stats: dict[str, _DirStats] = {}
     for d in dirs:
-        sel = pts.up if d == "up" else ~pts.up
-        st = _direction_stats(ti[sel], pts.deviation_um[sel], m)
-        _check_counts(targets, st.n, d, pts.source)
-        stats[d] = st
+        _check_counts(targets, both[d].n, d, pts.source)
+        stats[d] = both[d]
     for d in dirs:
         cols[f"n_{d}"] = stats[d].n.astype(np.int64)
     for d in dirs:
@@ -164,5 +182,5 @@ def evaluate(points: Points | Any) -> IsoResult:
 
     order = ("A", "A_up", "A_down", "E", "E_up", "E_down", "M", "R", "R_up", "R_down", "B", "B_mean")
     metrics = {k: metrics[k] for k in order if k in metrics}
-    runs = tuple(int(r) for r in np.unique(pts.run))
+    runs = tuple(int(r) for r in distinct_runs(pts.run))
     return IsoResult(metrics, PositionTable(cols), dirs, len(pts), runs)

@@ -19,33 +19,38 @@ so a few bad rows cannot hide (or fake) a unit or a stuck axis.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 
 from .errors import InputError
-from .points import Points
+from .points import Points, distinct_index
 
 
 def _row(i: int) -> str:
     return f"row {i + 1}"
 
 
-def reading_slope(target_mm: np.ndarray, actual_mm: np.ndarray) -> float | None:
-    """Median slope d(actual)/d(target) between neighbouring targets (None: one target only)."""
-    order = np.argsort(target_mm)
-    ordered = target_mm[order]
-    starts = np.flatnonzero(np.r_[True, ordered[1:] != ordered[:-1]])
-    if starts.size < 2:
+def reading_slope(target_mm: np.ndarray, actual_mm: np.ndarray,
+                  groups: tuple[np.ndarray, np.ndarray] | None = None) -> float | None:
+    """Median slope d(actual)/d(target) between neighbouring targets (None: one target only).
+
+    ``groups`` is ``(distinct targets, each row's index)`` when known (``Points.groups()``):
+    then no sort of the targets is needed (issue 16).
+    """
+    uniq, index = groups if groups is not None else distinct_index(target_mm)
+    if uniq.size < 2:
         return None
-    uniq, counts = ordered[starts], np.diff(np.r_[starts, ordered.size])
+    counts = np.bincount(index, minlength=uniq.size)
     if (counts == counts[0]).all():  # as many readings at every target (a whole test): one median per row
-        med = np.median(actual_mm[order].reshape(starts.size, counts[0]), axis=1)
+        # the rows grouped by target: a stable sort of small integers is a radix sort; a median
+        # does not depend on the order inside its group
+        order = np.argsort(index.astype(np.int16 if uniq.size < 2**15 else np.int32), kind="stable")
+        med = row_medians(actual_mm[order].reshape(uniq.size, int(counts[0])))
     else:
-        group = np.empty(order.size, dtype=np.int64)
-        group[order] = np.repeat(np.arange(starts.size), counts)
-        med = group_medians(group, actual_mm, starts.size)
-    return float(np.median(np.diff(med) / np.diff(uniq)))
+        med = group_medians(index, actual_mm, uniq.size)
+    return float(median(np.diff(med) / np.diff(uniq)))
 
 
 def group_medians(group: np.ndarray, values: np.ndarray, n_groups: int) -> np.ndarray:
@@ -62,6 +67,24 @@ def group_medians(group: np.ndarray, values: np.ndarray, n_groups: int) -> np.nd
     return np.where(counts % 2 == 1, lo, (lo + hi) / 2.0)
 
 
+def row_medians(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=1)`` of a NaN-free 2-D array, without ``np.median``'s import of
+    ``numpy.ma`` (for its NaN check): the middle value, or the mean of the two middle ones."""
+    c = a.shape[1]
+    k = c // 2
+    if c % 2:
+        return np.partition(a, k, axis=1)[:, k]
+    part = np.partition(a, [k - 1, k], axis=1)
+    return (part[:, k - 1] + part[:, k]) / 2.0
+
+
+def median(x: np.ndarray) -> float:
+    """``np.median`` of a 1-D array (NaN if it holds one), the same number, without numpy.ma."""
+    if x.size == 0 or np.isnan(x).any():
+        return math.nan
+    return float(row_medians(x.reshape(1, -1))[0])
+
+
 def check_points(pts: Points, *, max_deviation_um: float, where: Callable[[int], str] = _row,
                  from_actual: bool = True, reading: str | None = None) -> None:
     """Raise :class:`InputError` for the first implausible thing in ``pts`` (see the module docstring).
@@ -71,7 +94,7 @@ def check_points(pts: Points, *, max_deviation_um: float, where: Callable[[int],
     """
     col = reading or ("actual_mm" if from_actual else "deviation_um")
     target, actual, dev = pts.target_mm, pts.actual_mm, pts.deviation_um
-    slope = reading_slope(target, actual)
+    slope = reading_slope(target, actual, pts.groups())
     span_t = float(np.ptp(target))
     if slope is not None:
         if 300 < abs(slope) < 3000:

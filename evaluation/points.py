@@ -51,6 +51,9 @@ ACTUAL, DEVIATION = (c.name for c in POINTS if c.role == "position")
 #: canonical name -> accepted spellings (lower case)
 OPTIONAL_COLUMNS: dict[str, tuple[str, ...]] = {c.name: (c.name, *c.aliases) for c in POINTS if c.role == "optional"}
 
+#: every spelling of a column the evaluation reads (lower case): the others are not converted (or not read at all)
+_WANTED = frozenset((*REQUIRED, ACTUAL, DEVIATION, *(s for spellings in OPTIONAL_COLUMNS.values() for s in spellings)))
+
 _UP_WORDS = {"up", "+", "forward", "↑", "+1", "1"}
 _DOWN_WORDS = {"down", "-", "backward", "↓", "-1"}
 
@@ -101,11 +104,10 @@ class Points:
 
     def groups(self) -> tuple[np.ndarray, np.ndarray]:
         """(the distinct targets in ascending order, each row's index into them):
-        ``np.unique(target_mm, return_inverse=True)``, sorted once per table (issue 16)."""
+        ``np.unique(target_mm, return_inverse=True)``, computed once per table (issue 16)."""
         cached = self._groups
         if cached is None or cached[0] is not self.target_mm:
-            uniq, inverse = np.unique(self.target_mm, return_inverse=True)
-            cached = (self.target_mm, uniq, inverse.reshape(-1))
+            cached = (self.target_mm, *distinct_index(self.target_mm))
             object.__setattr__(self, "_groups", cached)
         return cached[1], cached[2]
 
@@ -137,6 +139,42 @@ class Points:
         }
         cols.update(self.extra)
         return cols
+
+
+def distinct_index(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(values, return_inverse=True)`` of finite floats without sorting every row.
+
+    The distinct values come from numpy's hash-based ``np.unique`` (no inverse: no sort of
+    the rows); each row's index from a bucket table when the distinct values are spread
+    evenly enough (a test's targets): bucket(x) = int((x − u₀)·2/h), h the smallest gap, is
+    monotonic in x and the same computation for a row and its equal distinct value, and with
+    buckets h/2 wide no two distinct values share one — so the index is exact, the same
+    integers as the sort's (issue 16: a million rows' sort was a fifth of ``analyze``).
+    Otherwise, and when both 0.0 and −0.0 occur (np.unique keeps whichever sorts first), the
+    sort itself.
+    """
+    uniq = np.unique(values)
+    m = uniq.size
+    if m == 1:
+        return uniq, np.zeros(values.shape[0], dtype=np.intp)
+    zero = uniq == 0
+    if zero.any():
+        sign = np.signbit(values[values == 0])
+        if sign.any() and not sign.all():
+            uniq, inverse = np.unique(values, return_inverse=True)
+            return uniq, inverse.reshape(-1)
+    scale = 2.0 / float(np.min(np.diff(uniq)))
+    if math.isfinite(scale) and (float(uniq[-1]) - float(uniq[0])) * scale < 8 * m + 1024:
+        u0 = uniq[0]
+        ub = ((uniq - u0) * scale).astype(np.intp)
+        if (np.diff(ub) > 0).all():
+            table = np.zeros(int(ub[-1]) + 1, dtype=np.intp)
+            table[ub] = np.arange(m, dtype=np.intp)
+            b = np.subtract(values, u0)
+            b *= scale
+            return uniq, table[b.astype(np.intp)]
+    uniq, inverse = np.unique(values, return_inverse=True)
+    return uniq, inverse.reshape(-1)
 
 
 # ---------------------------------------------------------------- raw tables
@@ -237,11 +275,12 @@ def _polars_text(series: Any) -> _TextColumn:
 
 
 def _codes(indices: Any) -> np.ndarray:
-    """A dictionary's indices as int64, -1 for a null (without pyarrow.compute: its import costs more)."""
+    """A dictionary's indices as signed integers, -1 for a null (without pyarrow.compute: its
+    import costs more). Without nulls the Arrow buffer itself (int32), not an int64 copy."""
+    if not indices.null_count:
+        return indices.to_numpy()
     values = indices.to_numpy(zero_copy_only=False)  # with nulls: float64, NaN for a null
-    if indices.null_count:
-        values = np.where(np.isnan(values), -1, values)
-    return values.astype(np.int64)
+    return np.where(np.isnan(values), -1, values).astype(np.int64)
 
 
 def _is_text(arrow_type: Any) -> bool:
@@ -255,26 +294,38 @@ def _is_text(arrow_type: Any) -> bool:
 def _from_frame(df: Any, source: str, where: Callable[[int], str]) -> _RawTable:
     import polars as pl
 
-    cols = {name: (_polars_text(s) if s.dtype == pl.String else s.to_numpy())
+    cols = {name: ((_polars_text(s) if s.dtype == pl.String else s.to_numpy()) if _wanted(name) else None)
             for name, s in ((n, df.get_column(n)) for n in df.columns)}
     if df.height == 0:
         raise InputError("no data rows", source=source)
     return _RawTable(cols, df.height, source, where)
 
 
+def _wanted(name: str) -> bool:
+    """Whether the evaluation reads a column of this name (any of its spellings, any case)."""
+    return str(name).strip().lower() in _WANTED
+
+
 def _read_parquet(path: Path, source: str) -> _RawTable:
+    """Only the columns the evaluation reads (Parquet projection), text columns straight from
+    the file's dictionary pages, one file and no dataset machinery, on this thread: pyarrow's
+    thread pool costs a short-lived process more CPU than it saves wall time on 2 cores
+    (issue 16; ``ParquetFile.read(columns=, use_threads=)``, read_dictionary: pyarrow docs)."""
     import pyarrow.parquet as pq
 
     try:
-        # one file, no dataset machinery; text columns straight from Parquet's dictionary pages
         schema = pq.ParquetFile(path).schema_arrow
-        table = pq.ParquetFile(path, read_dictionary=[f.name for f in schema if _is_text(f.type)]).read()
+        names = [f.name for f in schema]
+        wanted = [n for n in names if _wanted(n)]
+        text = [f.name for f in schema if f.name in wanted and _is_text(f.type)]
+        table = pq.ParquetFile(path, read_dictionary=text).read(columns=wanted, use_threads=False)
     except Exception as exc:  # pyarrow raises several types for a corrupt file
         raise InputError(f"not a readable Parquet file ({str(exc).splitlines()[0]})", source=source) from None
     if table.num_rows == 0:
         raise InputError("no data rows", source=source)
-    cols = {name: (_text_column(c) if _is_text(c.type) else c.to_numpy())
+    read = {name: (_text_column(c) if _is_text(c.type) else c.to_numpy())
             for name, c in zip(table.column_names, table.columns)}
+    cols = {name: read.get(name) for name in names}  # the others by name only (errors list every column)
     return _RawTable(cols, table.num_rows, source, _row_where)
 
 
@@ -331,7 +382,7 @@ def _to_float(raw: np.ndarray, name: str, t: _RawTable, *, required: bool) -> np
     if isinstance(raw, _TextColumn):
         raw = raw.to_numpy()
     if raw.dtype.kind in "fiub":
-        values = raw.astype(np.float64)
+        values = raw.astype(np.float64, copy=False)  # a float64 column as read, not a copy (issue 16)
     else:
         if t.decimal == ",":
             raw = _comma_to_point(raw, name, t)
@@ -356,6 +407,20 @@ def _to_float(raw: np.ndarray, name: str, t: _RawTable, *, required: bool) -> np
             what = "empty" if np.isnan(values[i]) and _is_blank(raw[i]) else _not_finite(float(values[i]))
             raise InputError(f"{t.where(i)}, column '{name}': {what}", source=t.source)
     return values
+
+
+def _to_run(raw: Any, name: str, t: _RawTable) -> np.ndarray:
+    """The run numbers as int64; a fraction is refused naming its row. An integer column
+    as read is whole already (no float copy and rounding of a million runs, issue 16)."""
+    if not isinstance(raw, _TextColumn) and raw.dtype.kind in "iu" and raw.dtype.itemsize <= 8 and (
+            raw.dtype.kind == "i" or raw.size == 0 or int(raw.max()) < 2**63):
+        return raw.astype(np.int64, copy=False)
+    run_f = _to_float(raw, name, t, required=True)
+    frac = run_f != np.round(run_f)
+    if frac.any():
+        i = int(np.argmax(frac))
+        raise InputError(f"{t.where(i)}, column '{name}': run {float(run_f[i])} is not a whole number", source=t.source)
+    return run_f.astype(np.int64)
 
 
 def _comma_to_point(raw: np.ndarray, name: str, t: _RawTable) -> np.ndarray:
@@ -460,24 +525,21 @@ def _normalise(t: _RawTable) -> Points:
         raise InputError(f"missing column 'actual_mm' or 'deviation_um' (columns found: {have})", source=t.source)
 
     target = _to_float(t.columns[names["target_mm"]], names["target_mm"], t, required=True)
-    run_f = _to_float(t.columns[names["run"]], names["run"], t, required=True)
-    frac = run_f != np.round(run_f)
-    if frac.any():
-        i = int(np.argmax(frac))
-        raise InputError(f"{t.where(i)}, column '{names['run']}': run {float(run_f[i])} is not a whole number", source=t.source)
+    run = _to_run(t.columns[names["run"]], names["run"], t)
     up = parse_directions(t.columns[names["direction"]], names["direction"], t)
     if dev_col is not None:
         deviation = _to_float(t.columns[dev_col], dev_col, t, required=True)
     else:
         actual = _to_float(t.columns[act_col], act_col, t, required=True)  # type: ignore[index]
-        deviation = (actual - target) * 1000.0
+        deviation = np.subtract(actual, target)
+        deviation *= 1000.0  # (actual − target) · 1000, one array instead of two
 
     extra: dict[str, np.ndarray] = {}
     for canonical, spellings in OPTIONAL_COLUMNS.items():
         col = _find(t.columns, spellings)
         if col is not None:
             extra[canonical] = _to_float(t.columns[col], col, t, required=False)
-    pts = make_points(target, run_f.astype(np.int64), up, deviation, extra, source=t.source, where=t.where)
+    pts = make_points(target, run, up, deviation, extra, source=t.source, where=t.where)
     return replace(pts, read_as=dict(t.read_as)) if t.read_as else pts
 
 
@@ -532,7 +594,11 @@ def _has_duplicates(groups: tuple[np.ndarray, np.ndarray], run: np.ndarray, up: 
     cells = 2 * targets.size * span  # distinct (target, run, direction) keys possible
     if cells > 2**62:
         return True  # no integer key: let the lexsort decide
-    key = (ti * span + (run - r0)) * 2 + up
+    key = ti * span  # (ti · span + run − r0) · 2 + up, in place: one array of a million, not four
+    key += run
+    key -= r0
+    key *= 2
+    key += up
     if cells <= 4 * key.size + 1024:
         return bool((np.bincount(key, minlength=cells) > 1).any())
     key.sort()

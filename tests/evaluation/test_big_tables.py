@@ -121,3 +121,37 @@ def test_the_plausibility_slope_is_the_per_target_median_slope():
         a = t * rng.uniform(0.5, 1.5) + rng.normal(0, 0.01, t.size)
         p = rng.permutation(t.size)
         assert reading_slope(t[p], a[p]) == _previous_slope(t[p], a[p])
+
+
+def _cases(rng: np.random.Generator) -> list[np.ndarray]:
+    """Targets as tests have them (even grids, uneven ones, rounded, shuffled) and the corners."""
+    cases = [np.repeat(np.linspace(10.0, 460.0, 300), 7), np.array([0.0, -0.0, 1.0, 1.0]), np.array([-0.0, -0.0, 5.0]),
+             np.array([3.0] * 4), np.array([1e-300, 2e-300, 1e300]), np.array([0.0, 1e-6, 1e6]), np.array([-5.5, 7.25])]
+    for _ in range(300):
+        k = int(rng.integers(1, 60))
+        c = rng.uniform(-1e3, 1e3, k)
+        if rng.random() < 0.5:
+            c = np.round(c, int(rng.integers(0, 7)))
+        cases.append(c[rng.integers(0, k, int(rng.integers(1, 500)))])
+    return [c[rng.permutation(c.size)] for c in cases]
+
+
+def test_distinct_index_is_np_unique_with_its_inverse():
+    rng = np.random.default_rng(16)
+    for c in _cases(rng):
+        uniq, index = points_mod.distinct_index(c)
+        want_u, want_i = np.unique(c, return_inverse=True)
+        assert np.array_equal(uniq, want_u) and np.array_equal(np.signbit(uniq), np.signbit(want_u))
+        assert np.array_equal(index, want_i.reshape(-1)) and index.dtype == want_i.dtype
+
+
+def test_the_medians_without_np_median_are_np_median_s():
+    from axiscal.evaluation.plausible import median, row_medians
+
+    rng = np.random.default_rng(17)
+    for _ in range(300):
+        a = rng.normal(size=(int(rng.integers(1, 20)), int(rng.integers(1, 12))))
+        a = np.round(a, 1) if rng.random() < 0.3 else a
+        assert np.array_equal(row_medians(a), np.median(a, axis=1))
+        assert median(a.reshape(-1)) == float(np.median(a))
+    assert np.isnan(median(np.array([1.0, np.nan, 2.0])))
