@@ -3,80 +3,59 @@
 Pure data: nothing here talks to Zenoh or to hardware, so any client can import it.
 """
 
-from .codec import DecodeError, convert, decode, encode, encode_json, to_builtins
-from .commissioning import ErrorMapCheckResult, Verdict
-from .common import (
-    SCHEMA_VERSION,
-    AxisName,
-    CellName,
-    DeviceIdentity,
-    Direction,
-    ErrorReply,
-    FieldError,
-    JobId,
-    RunId,
-    clip,
-)
-from .drift import DriftTestJob
-from .jobs import (
-    Accepted,
-    ApplyCompensationJob,
-    CheckErrorMapJob,
-    ClearReply,
-    CompensationTable,
-    ControlReply,
-    HomeJob,
-    IsoTestJob,
-    Job,
-    JobInfo,
-    JobList,
-    JobRequest,
-    JobState,
-    MoveJob,
-    MoveRequest,
-    Rejected,
-    SubmitReply,
-    ZeroJob,
-)
-from .calibrate import CalibrateJob
-from .errormap_state import ErrorMapState
-from .keys import Keys
-from .presence import DaemonClaim
-from .program import (
-    Capture,
-    DwellCapture,
-    InterferometerSetup,
-    MaterialCompensation,
-    Motion,
-    ReportMeta,
-    StabilityCapture,
-    TargetList,
-    TargetRange,
-    Targets,
-    TestProgram,
-)
-from .provenance import DaemonStatus, Provenance, ProvenanceError, SecurityEvent, TrustStore, Verified
-from .results import METRIC_KEYS, Artefact, Conformance, ResultSummary
-from .runs import (
-    CapturedPoint,
-    CaptureSamples,
-    ChannelStats,
-    Paused,
-    PlannedMove,
-    PointCaptured,
-    PointReplay,
-    Progress,
-    Resumed,
-    RunEvent,
-    RunInfo,
-    RunList,
-    RunStart,
-    RunState,
-    RunStatus,
-    RunStop,
-    SampleReplay,
-)
-from .telemetry import AxisState, EnvReading, LogRecord, SampleBatch
-from .validation import validate_job, validate_program, validate_request
+from __future__ import annotations
 
-__all__ = [name for name in dir() if not name.startswith("_")]
+from importlib import import_module
+
+#: exported name -> the module that defines it, imported on first use (PEP 562): a client
+#: that needs one table or label (``axiscal analyze``: ``tables``, ``metrics``) does not
+#: load every message of the contract and msgspec (issue 16: start-up of the analyze command)
+_EXPORTS: dict[str, str] = {
+    **dict.fromkeys(("DecodeError", "convert", "decode", "encode", "encode_json", "to_builtins"), ".codec"),
+    **dict.fromkeys(("ErrorMapCheckResult", "Verdict"), ".commissioning"),
+    **dict.fromkeys((
+        "SCHEMA_VERSION", "AxisName", "CellName", "DeviceIdentity", "Direction", "ErrorReply", "FieldError", "JobId",
+        "RunId", "clip",
+    ), ".common"),
+    "DriftTestJob": ".drift",
+    **dict.fromkeys((
+        "Accepted", "ApplyCompensationJob", "CheckErrorMapJob", "ClearReply", "CompensationTable", "ControlReply",
+        "HomeJob", "IsoTestJob", "Job", "JobInfo", "JobList", "JobRequest", "JobState", "MoveJob", "MoveRequest",
+        "Rejected", "SubmitReply", "ZeroJob",
+    ), ".jobs"),
+    "CalibrateJob": ".calibrate",
+    "ErrorMapState": ".errormap_state",
+    "Keys": ".keys",
+    "DaemonClaim": ".presence",
+    **dict.fromkeys((
+        "Capture", "DwellCapture", "InterferometerSetup", "MaterialCompensation", "Motion", "ReportMeta",
+        "StabilityCapture", "TargetList", "TargetRange", "Targets", "TestProgram",
+    ), ".program"),
+    **dict.fromkeys((
+        "DaemonStatus", "Provenance", "ProvenanceError", "SecurityEvent", "TrustStore", "Verified",
+    ), ".provenance"),
+    **dict.fromkeys(("METRIC_KEYS", "Artefact", "Conformance", "ResultSummary"), ".results"),
+    **dict.fromkeys((
+        "CapturedPoint", "CaptureSamples", "ChannelStats", "Paused", "PlannedMove", "PointCaptured", "PointReplay",
+        "Progress", "Resumed", "RunEvent", "RunInfo", "RunList", "RunStart", "RunState", "RunStatus", "RunStop",
+        "SampleReplay",
+    ), ".runs"),
+    **dict.fromkeys(("AxisState", "EnvReading", "LogRecord", "SampleBatch"), ".telemetry"),
+    **dict.fromkeys(("validate_job", "validate_program", "validate_request"), ".validation"),
+}
+
+
+def __getattr__(name: str) -> object:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
+
+
+__all__ = sorted(_EXPORTS)
