@@ -71,6 +71,7 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     A points table has one row per captured approach: target_mm, run, direction
     (up/down, +/-, forward/backward) and actual_mm or deviation_um.
     """
+    _no_hugepages()
     from axiscal.evaluation.analysis import AnalysisOptions, analyze as run_analysis, load_input
     from axiscal.evaluation.errors import InputError
 
@@ -122,6 +123,19 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     from axiscal.evaluation.report_text import render_text
 
     click.echo(render_text(result))
+
+
+def _no_hugepages() -> None:
+    """numpy asks the kernel for transparent huge pages for every array of 4 MB and more
+    (``madvise``); a short-lived process with a few such arrays gains nothing from them, and
+    on a busy machine the kernel compacts memory to find them: up to 1 s of system time on a
+    million rows beside a Parquet reader's allocator (issue 16, measured). Off for this
+    process unless the user chose (``NUMPY_MADVISE_HUGEPAGE``, read when numpy is imported:
+    https://numpy.org/devdocs/reference/global_state.html)."""
+    import os
+
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
 
 def _read_options(separator: str | None, decimal: str | None, max_deviation: str | None, beam_sign: int,

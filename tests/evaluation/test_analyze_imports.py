@@ -16,7 +16,8 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 NEVER = ("matplotlib", "zenoh", "weasyprint", "jinja2", "gtc", "asyncio",
          "axiscal.bus", "axiscal.daemon", "axiscal.store", "axiscal.worker", "axiscal.artefacts", "axiscal.controllers",
          "axiscal.evaluation.legacy", "axiscal.evaluation.dwells", "axiscal.evaluation.conformity",
-         "axiscal.evaluation.plots", "axiscal.evaluation.report", "axiscal.evaluation.uncertainty")
+         "axiscal.evaluation.plots", "axiscal.evaluation.report", "axiscal.evaluation.uncertainty",
+         "axiscal.schemas.jobs", "axiscal.schemas.runs", "axiscal.schemas.program", "axiscal.schemas.codec")
 
 CODE = """\
 import sys
@@ -26,12 +27,13 @@ try:
     main()
 except SystemExit as exc:
     assert not exc.code, exc.code
-sys.stderr.write(' '.join(sorted(sys.modules)))
+import numpy
+sys.stderr.write(' '.join(sorted(sys.modules)) + ' hugepage=' + str(numpy._core.multiarray._get_madvise_hugepage()))
 """
 
 
-def _modules(path: Path) -> set[str]:
-    p = subprocess.run([sys.executable, "-c", CODE, str(path)], capture_output=True, text=True, timeout=60)
+def _modules(path: Path, env: dict[str, str] | None = None) -> set[str]:
+    p = subprocess.run([sys.executable, "-c", CODE, str(path)], capture_output=True, text=True, timeout=60, env=env)
     assert p.returncode == 0 and p.stdout.lstrip().startswith("{"), p.stderr[-2000:]
     return set(p.stderr.split())
 
@@ -67,3 +69,14 @@ def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, al
     assert "axiscal.evaluation.iso230_2" in loaded  # it did evaluate
     unwanted = sorted(m for m in loaded if any(m == n or m.startswith(n + ".") for n in (*NEVER, *also_never)))
     assert unwanted == []
+
+
+def test_numpy_asks_for_no_huge_pages_unless_the_user_chose(tmp_path: Path, monkeypatch):
+    """A few 8 MB arrays gain nothing from huge pages; the kernel's compaction for them cost
+    up to 1 s of system time on a busy machine (NUMPY_MADVISE_HUGEPAGE, numpy's global state)."""
+    import os
+
+    path = Path(shutil.copy(EXAMPLES / "points-10x5.csv", tmp_path / "p.csv"))
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    assert "hugepage=False" in _modules(path, env)
+    assert "hugepage=True" in _modules(path, {**env, "NUMPY_MADVISE_HUGEPAGE": "1"})
