@@ -71,7 +71,7 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     A points table has one row per captured approach: target_mm, run, direction
     (up/down, +/-, forward/backward) and actual_mm or deviation_um.
     """
-    _no_hugepages()
+    _tune_process()
     from axiscal.evaluation.analysis import AnalysisOptions, analyze as run_analysis, load_input
     from axiscal.evaluation.errors import InputError
 
@@ -125,17 +125,48 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     click.echo(render_text(result))
 
 
-def _no_hugepages() -> None:
-    """numpy asks the kernel for transparent huge pages for every array of 4 MB and more
-    (``madvise``); a short-lived process with a few such arrays gains nothing from them, and
-    on a busy machine the kernel compacts memory to find them: up to 1 s of system time on a
-    million rows beside a Parquet reader's allocator (issue 16, measured). Off for this
-    process unless the user chose (``NUMPY_MADVISE_HUGEPAGE``, read when numpy is imported:
-    https://numpy.org/devdocs/reference/global_state.html)."""
+def _tune_process() -> None:
+    """Settings of this short-lived process that only ``analyze`` makes (issue 16, each measured
+    on the 2-core machine under load; a value the user set in the environment wins):
+
+    * numpy asks for no transparent huge pages for its big arrays (``NUMPY_MADVISE_HUGEPAGE=0``,
+      read at numpy's import: https://numpy.org/devdocs/reference/global_state.html): a few
+      8 MB arrays gain nothing, and the kernel compacting memory to find huge pages cost up
+      to 1 s of system time;
+    * pyarrow allocates from the C heap, not mimalloc (``ARROW_DEFAULT_MEMORY_POOL=system``,
+      read at pyarrow's import: https://arrow.apache.org/docs/r/reference/MemoryPool.html):
+      mimalloc's first arena cost a Parquet read 0.1–0.7 s of system time in 4 of 6 runs,
+      the C heap 0.04–0.08 s in all;
+    * glibc keeps freed big blocks for the next array instead of unmapping them
+      (``mallopt`` M_MMAP_THRESHOLD / M_TRIM_THRESHOLD, mallopt(3)): every million-row
+      temporary was a fresh mapping to fault in and unmap again;
+    * at exit the collector skips the objects alive then (``gc.freeze``, Python's gc docs):
+      the interpreter's last full collection walked every object of numpy, polars and
+      pyarrow only to free memory the process is about to return anyway.
+    """
+    import atexit
+    import gc
     import os
 
     if "numpy" not in sys.modules:
         os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+    if "pyarrow" not in sys.modules:
+        os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
+    if not any(k in os.environ for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL("libc.so.6")
+        except OSError:  # not glibc (musl, macOS, Windows): its own defaults
+            pass
+        else:
+            libc.mallopt(_M_TRIM_THRESHOLD, 1 << 30)
+            libc.mallopt(_M_MMAP_THRESHOLD, 1 << 28)
+    atexit.register(gc.freeze)
+
+
+#: glibc's mallopt parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 
 
 def _read_options(separator: str | None, decimal: str | None, max_deviation: str | None, beam_sign: int,

@@ -3,6 +3,8 @@ its time on a million rows): one fresh interpreter per input kind, its ``sys.mod
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
 import subprocess
 import sys
@@ -20,22 +22,37 @@ NEVER = ("matplotlib", "zenoh", "weasyprint", "jinja2", "gtc", "asyncio",
          "axiscal.schemas.jobs", "axiscal.schemas.runs", "axiscal.schemas.program", "axiscal.schemas.codec")
 
 CODE = """\
-import sys
+import atexit, gc, json, os, sys
 from axiscal.clients.cli import main
 sys.argv = ['axiscal', 'analyze', sys.argv[1], '--json']
 try:
     main()
 except SystemExit as exc:
     assert not exc.code, exc.code
+facts = {'modules': sorted(sys.modules)}
 import numpy
-sys.stderr.write(' '.join(sorted(sys.modules)) + ' hugepage=' + str(numpy._core.multiarray._get_madvise_hugepage()))
+facts['hugepage'] = numpy._core.multiarray._get_madvise_hugepage()
+if 'pyarrow' in sys.modules:
+    facts['arrow_pool'] = sys.modules['pyarrow'].default_memory_pool().backend_name
+if os.path.exists('/proc/self/maps'):
+    maps = lambda: sum(1 for _ in open('/proc/self/maps'))
+    before = maps()
+    big = numpy.ones(8 << 20)  # 64 MB: above glibc's largest dynamic mmap threshold (32 MB)
+    facts['new_mappings'] = maps() - before
+atexit._run_exitfuncs()
+facts['frozen'] = gc.get_freeze_count()
+sys.stderr.write(json.dumps(facts))
 """
 
 
-def _modules(path: Path, env: dict[str, str] | None = None) -> set[str]:
+def _facts(path: Path, env: dict[str, str] | None = None) -> dict:
     p = subprocess.run([sys.executable, "-c", CODE, str(path)], capture_output=True, text=True, timeout=60, env=env)
     assert p.returncode == 0 and p.stdout.lstrip().startswith("{"), p.stderr[-2000:]
-    return set(p.stderr.split())
+    return json.loads(p.stderr)
+
+
+def _modules(path: Path) -> set[str]:
+    return set(_facts(path)["modules"])
 
 
 def _big_csv(path: Path) -> Path:
@@ -71,12 +88,15 @@ def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, al
     assert unwanted == []
 
 
-def test_numpy_asks_for_no_huge_pages_unless_the_user_chose(tmp_path: Path, monkeypatch):
-    """A few 8 MB arrays gain nothing from huge pages; the kernel's compaction for them cost
-    up to 1 s of system time on a busy machine (NUMPY_MADVISE_HUGEPAGE, numpy's global state)."""
-    import os
-
-    path = Path(shutil.copy(EXAMPLES / "points-10x5.csv", tmp_path / "p.csv"))
-    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
-    assert "hugepage=False" in _modules(path, env)
-    assert "hugepage=True" in _modules(path, {**env, "NUMPY_MADVISE_HUGEPAGE": "1"})
+def test_the_process_settings_analyze_makes_unless_the_user_chose(tmp_path: Path):
+    """Measured under load (clients/cli/analyze.py _tune_process): no huge pages for numpy's
+    arrays, pyarrow on the C heap, glibc keeping freed big blocks, no last full collection."""
+    path = Path(shutil.copy(EXAMPLES / "points-10x5.parquet", tmp_path / "p.parquet"))
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMPY_MADVISE_HUGEPAGE", "ARROW_DEFAULT_MEMORY_POOL", "MALLOC_MMAP_THRESHOLD_")}
+    facts = _facts(path, env)
+    assert facts["hugepage"] is False and facts["arrow_pool"] == "system" and facts["frozen"] > 10_000
+    if "new_mappings" in facts and sys.platform == "linux" and os.confstr("CS_GNU_LIBC_VERSION"):
+        assert facts["new_mappings"] == 0  # from the heap, not a fresh mapping
+    chosen = _facts(path, {**env, "NUMPY_MADVISE_HUGEPAGE": "1", "ARROW_DEFAULT_MEMORY_POOL": "mimalloc"})
+    assert chosen["hugepage"] is True and chosen["arrow_pool"] == "mimalloc"
