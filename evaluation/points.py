@@ -141,7 +141,7 @@ class Points:
         return cols
 
 
-def distinct_index(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``np.unique(values, return_inverse=True)`` of finite floats without sorting every row.
 
     The distinct values come from numpy's hash-based ``np.unique`` (no inverse: no sort of
@@ -151,9 +151,9 @@ def distinct_index(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     buckets h/2 wide no two distinct values share one — so the index is exact, the same
     integers as the sort's (issue 16: a million rows' sort was a fifth of ``analyze``).
     Otherwise, and when both 0.0 and −0.0 occur (np.unique keeps whichever sorts first), the
-    sort itself.
+    sort itself. ``uniq``: ``np.unique(values)`` when the caller has it.
     """
-    uniq = np.unique(values)
+    uniq = np.unique(values) if uniq is None else uniq
     m = uniq.size
     if m == 1:
         return uniq, np.zeros(values.shape[0], dtype=np.intp)
@@ -554,7 +554,7 @@ def make_points(
     where: Callable[[int], str] = _row_where,
 ) -> Points:
     """Build :class:`Points` from arrays, rejecting duplicate (target, run, direction) rows."""
-    target = np.round(np.asarray(target_mm, dtype=np.float64), TARGET_DECIMALS)
+    target, uniq = _rounded_targets(np.asarray(target_mm, dtype=np.float64))
     run_a = np.asarray(run, dtype=np.int64)
     up_a = np.asarray(up, dtype=bool)
     dev = np.asarray(deviation_um, dtype=np.float64)
@@ -564,12 +564,14 @@ def make_points(
     if not (run_a.shape[0] == up_a.shape[0] == dev.shape[0] == n):
         raise InputError("columns differ in length", source=source)
     for name, values in (("target_mm", target), ("deviation_um", dev)):
-        bad = ~np.isfinite(values)
-        if bad.any():
-            i = int(np.argmax(bad))
+        finite = np.isfinite(values)
+        if not finite.all():
+            i = int(np.argmin(finite))
             raise InputError(f"{where(i)}, column '{name}': {_not_finite(float(values[i]))}", source=source)
     ext = {k: np.asarray(v, dtype=np.float64) for k, v in (extra or {}).items()}
     pts = Points(target, run_a, up_a, dev, ext, source)
+    if uniq is not None:  # the distinct targets are known already: only each row's index is left
+        object.__setattr__(pts, "_groups", (target, *distinct_index(target, uniq)))
     if not _has_duplicates(pts.groups(), run_a, up_a):
         return pts
     order = np.lexsort((up_a, run_a, target))  # name the first duplicate in (target, run, direction) order
@@ -586,6 +588,15 @@ def make_points(
     return pts
 
 
+def _rounded_targets(raw: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """``np.round(raw, TARGET_DECIMALS)`` and, when the column was rounded already (a test's
+    targets), the same array and its distinct values, without a rounded copy of every row."""
+    uniq = np.unique(raw)
+    if np.isfinite(uniq).all() and np.array_equal(np.round(uniq, TARGET_DECIMALS), uniq):
+        return raw, uniq  # every row is one of these, and rounding leaves each as it is (bit for bit: ±0 keep their sign)
+    return np.round(raw, TARGET_DECIMALS), None
+
+
 def _has_duplicates(groups: tuple[np.ndarray, np.ndarray], run: np.ndarray, up: np.ndarray) -> bool:
     """Whether two rows share (target, run, direction): a count (or one sort) of an integer
     key, not a three-key lexsort (a million rows: a third of the time)."""
@@ -599,8 +610,10 @@ def _has_duplicates(groups: tuple[np.ndarray, np.ndarray], run: np.ndarray, up: 
     key -= r0
     key *= 2
     key += up
-    if cells <= 4 * key.size + 1024:
-        return bool((np.bincount(key, minlength=cells) > 1).any())
+    if cells <= 8 * key.size + 1024:  # a flag per possible key (1 byte), not a count (8)
+        seen = np.zeros(cells, dtype=bool)
+        seen[key] = True
+        return int(np.count_nonzero(seen)) != key.size
     key.sort()
     return bool((key[1:] == key[:-1]).any())
 
