@@ -8,7 +8,9 @@ Goals: the seed's 10 × 5 table well under 1 s including interpreter start (issu
 
 Every timing is a fresh process (interpreter start and imports included) and every
 case is run ``--repeat`` times, interleaved with the lower bound: the table shows the
-median with min and max. The lower bound is ``_polars_bound.py`` (polars and the
+median with min and max, of the wall time and of the CPU time (user + system of the
+child and all its threads, from ``os.wait4``: on a shared machine the wall time is mostly
+the other processes' load, the CPU time is the work done). The lower bound is ``_polars_bound.py`` (polars and the
 standard library only): read the same file, one ``group_by(target, direction)`` for
 count, mean and standard deviation of the deviations, the ISO 230-2 figures A, E, M,
 R, B from those columns — what any evaluation of the table must do at least, without
@@ -91,18 +93,25 @@ def legacy_samples(path: Path, n_samples: int) -> int:
 
 
 class Timed:
-    """Wall times of one command's runs, its last exit status and output."""
+    """Wall and CPU times (user + system of the child, all its threads: ``os.wait4``) of one
+    command's runs, its last exit status and output."""
 
     def __init__(self, cmd: list[str]) -> None:
-        self.cmd, self.walls, self.code, self.out = cmd, [], 0, b""
+        self.cmd, self.walls, self.cpus, self.code, self.out = cmd, [], [], 0, b""
 
     def run(self) -> None:
-        t0 = time.perf_counter()
-        p = subprocess.run(self.cmd, capture_output=True)
-        self.walls.append(time.perf_counter() - t0)
-        self.code, self.out = p.returncode, p.stdout
-        if self.code:
-            sys.stderr.write(p.stderr.decode())
+        with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+            t0 = time.perf_counter()
+            p = subprocess.Popen(self.cmd, stdout=out, stderr=err)
+            _, status, usage = os.wait4(p.pid, 0)
+            self.walls.append(time.perf_counter() - t0)
+            p.returncode = os.waitstatus_to_exitcode(status)
+            self.cpus.append(usage.ru_utime + usage.ru_stime)
+            out.seek(0)
+            err.seek(0)
+            self.code, self.out = p.returncode, out.read()
+            if self.code:
+                sys.stderr.write(err.read().decode())
 
 
 def timed(cmds: list[list[str]], repeat: int) -> list[Timed]:
@@ -116,6 +125,11 @@ def timed(cmds: list[list[str]], repeat: int) -> list[Timed]:
 
 def spread(walls: list[float]) -> str:
     return f"{statistics.median(walls):.2f} ({min(walls):.2f}–{max(walls):.2f})"
+
+
+def ratio(ours: list[float], theirs: list[float]) -> str:
+    """The ratio of the medians."""
+    return f"{statistics.median(ours) / statistics.median(theirs):.2f}×"
 
 
 def main() -> None:
@@ -142,25 +156,32 @@ def main() -> None:
             p = work / "legacy.csv"
             cases.append((f"legacy time series, {args.samples / 1e6:g} M samples", p, legacy_samples(p, args.samples),
                           args.legacy_repeat, "≤ 10 s", False))
-        print(f"wall seconds of a fresh process: median (min–max) of the runs, axiscal and the bound interleaved; "
-              f"load average at start {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
-        print("| case | rows | MB | runs | axiscal analyze (s) | polars lower bound (s) | ratio (medians) | goal |")
-        print("|---|---:|---:|---:|---:|---:|---:|---|")
+        print(f"seconds of a fresh process, wall and CPU (user + system, all threads): median (min–max) of the runs, "
+              f"axiscal and the bound interleaved; load average at start {os.getloadavg()[0]:.1f} on "
+              f"{os.cpu_count()} cores\n")
+        print("| case | rows | MB | runs | axiscal wall (s) | bound wall (s) | ratio wall | axiscal CPU (s) | "
+              "bound CPU (s) | ratio CPU | goal |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
         for name, path, rows, repeat, goal, bound in cases:
             runs = timed([[*CMD, str(path), "--json"], *([[*BOUND, str(path)]] if bound else [])], repeat)
-            walls, code, out = runs[0].walls, runs[0].code, runs[0].out
+            ours, code, out = runs[0], runs[0].code, runs[0].out
             status = "" if code == 0 else f" (exit {code})"
-            b_txt = ratio = "–"
+            cells = ["–"] * 4
             if bound:
-                b_walls, b_code, b_out = runs[1].walls, runs[1].code, runs[1].out
-                b_txt, ratio = spread(b_walls), f"{statistics.median(walls) / statistics.median(b_walls):.2f}×"
-                if code == 0 and b_code == 0:
-                    ours, theirs = json.loads(out)["metrics"], json.loads(b_out)
-                    worst = max(abs(ours[k] - theirs[k]) for k in FIGURES)
+                theirs = runs[1]
+                cells = [spread(theirs.walls), ratio(ours.walls, theirs.walls), spread(ours.cpus),
+                         spread(theirs.cpus), ratio(ours.cpus, theirs.cpus)]
+                if code == 0 and theirs.code == 0:
+                    mine, its = json.loads(out)["metrics"], json.loads(theirs.out)
+                    worst = max(abs(mine[k] - its[k]) for k in FIGURES)
                     if worst > 1e-6:
                         status += f" (figures differ from the bound's by {worst:.2g} µm)"
-            print(f"| {name} | {rows} | {path.stat().st_size / 1e6:.1f} | {repeat} | {spread(walls)} | {b_txt} | "
-                  f"{ratio} | {goal}{status} |")
+                b_wall, r_wall, a_cpu, b_cpu, r_cpu = cells
+            else:
+                b_wall = r_wall = b_cpu = r_cpu = "–"
+                a_cpu = spread(ours.cpus)
+            print(f"| {name} | {rows} | {path.stat().st_size / 1e6:.1f} | {repeat} | {spread(ours.walls)} | {b_wall} | "
+                  f"{r_wall} | {a_cpu} | {b_cpu} | {r_cpu} | {goal}{status} |")
     finally:
         if args.keep is None:
             shutil.rmtree(work, ignore_errors=True)
