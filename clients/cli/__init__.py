@@ -7,6 +7,7 @@ as ``name: "module:attribute"`` (a click command).
 from __future__ import annotations
 
 import importlib
+import sys
 
 import click
 
@@ -86,4 +87,8 @@ def cli() -> None:
 
 
 def main() -> None:
+    if sys.argv[1:2] == ["analyze"]:  # a short-lived process of its own: its allocator and collector settings
+        from .analyze import tune_process
+
+        tune_process()
     cli()

@@ -71,7 +71,6 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     A points table has one row per captured approach: target_mm, run, direction
     (up/down, +/-, forward/backward) and actual_mm or deviation_um.
     """
-    _tune_process()
     from axiscal.evaluation.analysis import AnalysisOptions, analyze as run_analysis, load_input
     from axiscal.evaluation.errors import InputError
 
@@ -125,9 +124,11 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     click.echo(render_text(result))
 
 
-def _tune_process() -> None:
-    """Settings of this short-lived process that only ``analyze`` makes (issue 16, each measured
-    on the 2-core machine under load; a value the user set in the environment wins):
+def tune_process() -> None:
+    """Settings of the short-lived ``axiscal analyze`` process, made by the console entry
+    (``clients/cli/__init__.py`` ``main``), never in a process that runs the command in-process
+    (issue 16, each measured on the 2-core machine under load; what the user set in the
+    environment wins):
 
     * numpy asks for no transparent huge pages for its big arrays (``NUMPY_MADVISE_HUGEPAGE=0``,
       read at numpy's import: https://numpy.org/devdocs/reference/global_state.html): a few
