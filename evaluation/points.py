@@ -155,7 +155,7 @@ def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[
     """
     uniq = np.unique(values) if uniq is None else uniq
     m = uniq.size
-    if m == 1:
+    if m <= 1:  # one target (or none): every row has index 0
         return uniq, np.zeros(values.shape[0], dtype=np.intp)
     zero = uniq == 0
     if zero.any():

@@ -121,11 +121,13 @@ def test_the_plausibility_slope_is_the_per_target_median_slope():
         a = t * rng.uniform(0.5, 1.5) + rng.normal(0, 0.01, t.size)
         p = rng.permutation(t.size)
         assert reading_slope(t[p], a[p]) == _previous_slope(t[p], a[p])
+    assert reading_slope(np.empty(0), np.empty(0)) is None
 
 
 def _cases(rng: np.random.Generator) -> list[np.ndarray]:
     """Targets as tests have them (even grids, uneven ones, rounded, shuffled) and the corners."""
     cases = [np.repeat(np.linspace(10.0, 460.0, 300), 7), np.array([0.0, -0.0, 1.0, 1.0]), np.array([-0.0, -0.0, 5.0]),
+             np.empty(0), np.array([2.5]),
              np.array([3.0] * 4), np.array([1e-300, 2e-300, 1e300]), np.array([0.0, 1e-6, 1e6]), np.array([-5.5, 7.25])]
     for _ in range(300):
         k = int(rng.integers(1, 60))
