@@ -19,9 +19,9 @@ descriptor): the three channels ``ch1_mm ch2_mm ch3_mm``, ``pitch_urad``/``yaw_u
 ``material_temp_c``, ``time_s``. Other columns are ignored. A daemon's run is evaluated
 from its stored table (:mod:`axiscal.store.tables` maps its points to these columns).
 
-Small CSV files are parsed with the standard library (importing polars costs ~0.3 s,
+Small CSV files are parsed with the standard library (importing pyarrow costs ~0.1 s,
 more than the whole evaluation of a normal test); large CSV and Parquet files go
-through polars / pyarrow. Separator, decimal mark and BOM are found from the content
+through pyarrow (its import costs less than polars', issue 16). Separator, decimal mark and BOM are found from the content
 (:mod:`.csvdialect`, e.g. a German Excel's ``;`` + decimal comma) the same way for both;
 ``Points.read_as`` records what was found. A file is then checked for plausibility
 (:mod:`.plausible`: units, a stuck axis, deviations above a bound).
@@ -57,7 +57,7 @@ _WANTED = frozenset((*REQUIRED, ACTUAL, DEVIATION, *(s for spellings in OPTIONAL
 _UP_WORDS = {"up", "+", "forward", "↑", "+1", "1"}
 _DOWN_WORDS = {"down", "-", "backward", "↓", "-1"}
 
-#: Files above this size are parsed by polars instead of the csv module.
+#: Files above this size are parsed by pyarrow instead of the csv module.
 BIG_CSV_BYTES = 2_000_000
 
 #: Targets closer than this (mm) are one target (absorbs float noise like 27.000000001).
@@ -218,24 +218,44 @@ def _read_small_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
 
 
 def _read_big_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
-    import polars as pl
+    """A big CSV file through pyarrow's multi-threaded reader (issue 16: numpy and pyarrow
+    import in less time than polars, which was most of a million-row ``analyze``).
 
-    kw: dict[str, Any] = {"separator": dialect.separator, "decimal_comma": dialect.decimal == ","}
+    Read as polars read it before: only an empty cell is missing (``null_values=[""]``, not
+    pyarrow's list of "NA", "NaN", ...), the dialect's separator and decimal mark, text
+    columns as dictionaries (a million up/down words are codes, not strings). A cell that
+    does not fit its column's type (found after the first block): the file again as text,
+    and the conversion names the cell (``pyarrow.csv`` ReadOptions/ParseOptions/ConvertOptions:
+    https://arrow.apache.org/docs/python/csv.html)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    parse = pacsv.ParseOptions(delimiter=dialect.separator)
+
+    def read(as_text: bool) -> Any:
+        names = pacsv.open_csv(path, parse_options=parse).schema.names if as_text else None  # the header
+        convert = pacsv.ConvertOptions(
+            decimal_point=dialect.decimal, null_values=[""], strings_can_be_null=True, auto_dict_encode=True,
+            column_types={n: pa.dictionary(pa.int32(), pa.string()) for n in names} if names else None)
+        return pacsv.read_csv(path, parse_options=parse, convert_options=convert)
+
     try:
-        df = pl.read_csv(path, infer_schema_length=10_000, **kw)
-    except pl.exceptions.NoDataError:
-        raise InputError("file is empty (no header line)", source=source) from None
-    except pl.exceptions.ComputeError:
-        # a value that does not fit the inferred type: read as text and locate it ourselves
-        df = pl.read_csv(path, infer_schema=False, **kw)
-    t = _from_frame(df, source, _csv_where)
+        try:
+            table = read(as_text=False)
+        except pa.ArrowInvalid as exc:
+            if "CSV parse error" in str(exc) or "Empty CSV file" in str(exc):
+                raise
+            table = read(as_text=True)  # a value that does not fit the inferred type: locate it ourselves
+    except pa.ArrowInvalid as exc:
+        raise InputError(f"not a readable CSV file ({str(exc).splitlines()[0]})", source=source) from None
+    t = _from_table(table, source, _csv_where)
     t.decimal = dialect.decimal
     return t
 
 
 @dataclass(frozen=True, slots=True)
 class _TextColumn:
-    """A text column as pyarrow or polars read it, kept as codes into its distinct words:
+    """A text column as pyarrow read it, kept as codes into its distinct words:
     a million rows of up/down need no million Python strings (issue 16)."""
 
     codes: np.ndarray  #: per row, an index into ``words``; -1 where the cell is missing
@@ -265,15 +285,6 @@ def _text_column(column: Any) -> _TextColumn:
     return _TextColumn(codes, [str(w) for w in words])
 
 
-def _polars_text(series: Any) -> _TextColumn:
-    """A polars string column as :class:`_TextColumn` (an Enum of its distinct words; no pyarrow)."""
-    import polars as pl
-
-    words = series.drop_nulls().unique().to_list()
-    codes = series.cast(pl.Enum(words)).to_physical().cast(pl.Int64).fill_null(-1).to_numpy()
-    return _TextColumn(codes, words)
-
-
 def _codes(indices: Any) -> np.ndarray:
     """A dictionary's indices as signed integers, -1 for a null (without pyarrow.compute: its
     import costs more). Without nulls the Arrow buffer itself (int32), not an int64 copy."""
@@ -289,16 +300,6 @@ def _is_text(arrow_type: Any) -> bool:
     if pa.types.is_dictionary(arrow_type):
         arrow_type = arrow_type.value_type
     return pa.types.is_string(arrow_type) or pa.types.is_large_string(arrow_type) or pa.types.is_string_view(arrow_type)
-
-
-def _from_frame(df: Any, source: str, where: Callable[[int], str]) -> _RawTable:
-    import polars as pl
-
-    cols = {name: ((_polars_text(s) if s.dtype == pl.String else s.to_numpy()) if _wanted(name) else None)
-            for name, s in ((n, df.get_column(n)) for n in df.columns)}
-    if df.height == 0:
-        raise InputError("no data rows", source=source)
-    return _RawTable(cols, df.height, source, where)
 
 
 def _wanted(name: str) -> bool:
@@ -321,12 +322,18 @@ def _read_parquet(path: Path, source: str) -> _RawTable:
         table = pq.ParquetFile(path, read_dictionary=text).read(columns=wanted, use_threads=False)
     except Exception as exc:  # pyarrow raises several types for a corrupt file
         raise InputError(f"not a readable Parquet file ({str(exc).splitlines()[0]})", source=source) from None
+    t = _from_table(table, source, _row_where)
+    t.columns = {name: t.columns.get(name) for name in names}  # the others by name only (errors list every column)
+    return t
+
+
+def _from_table(table: Any, source: str, where: Callable[[int], str]) -> _RawTable:
+    """A pyarrow table's columns the evaluation reads as numpy arrays / :class:`_TextColumn`."""
     if table.num_rows == 0:
         raise InputError("no data rows", source=source)
-    read = {name: (_text_column(c) if _is_text(c.type) else c.to_numpy())
+    cols = {name: ((_text_column(c) if _is_text(c.type) else c.to_numpy()) if _wanted(name) else None)
             for name, c in zip(table.column_names, table.columns)}
-    cols = {name: read.get(name) for name in names}  # the others by name only (errors list every column)
-    return _RawTable(cols, table.num_rows, source, _row_where)
+    return _RawTable(cols, table.num_rows, source, where)
 
 
 def read_raw(path: str | os.PathLike[str], options: ReadOptions | None = None) -> _RawTable:

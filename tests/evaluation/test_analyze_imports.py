@@ -56,7 +56,7 @@ def _modules(path: Path) -> set[str]:
 
 
 def _big_csv(path: Path) -> Path:
-    """Just over the size that goes through polars (points.BIG_CSV_BYTES)."""
+    """Just over the size that goes through pyarrow's reader (points.BIG_CSV_BYTES)."""
     from axiscal.evaluation.points import BIG_CSV_BYTES
 
     rows, n = ["target_mm,run,direction,actual_mm\n"], 0
@@ -73,7 +73,7 @@ def _big_csv(path: Path) -> Path:
 @pytest.mark.parametrize("kind, also_never", [
     ("small csv", ("polars", "pyarrow")),
     ("parquet", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas")),
-    ("big csv", ("pyarrow",)),
+    ("big csv", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas")),
 ])
 def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, also_never: tuple[str, ...]):
     if kind == "small csv":
