@@ -157,3 +157,12 @@ def test_the_medians_without_np_median_are_np_median_s():
         assert np.array_equal(row_medians(a), np.median(a, axis=1))
         assert median(a.reshape(-1)) == float(np.median(a))
     assert np.isnan(median(np.array([1.0, np.nan, 2.0])))
+
+
+def test_a_ragged_big_csv_is_one_line_not_a_traceback(tmp_path: Path):
+    """Before: polars' ComputeError escaped (a traceback); now the reader's reason, naming the row."""
+    rows = "".join(f"1,{r},{d},1.00{r % 7}\n" for r in range(1, 400) for d in ("up", "down"))  # above BIG_CSV_BYTES here
+    p = tmp_path / "ragged.csv"
+    p.write_text("target_mm,run,direction,actual_mm\n" + rows + "2,1,up,2.001,7\n" + rows.replace("1,", "3,", 1))
+    with pytest.raises(InputError, match=r"not a readable CSV file \(.*Expected 4 columns, got 5: 2,1,up,2.001,7"):
+        load_points(p)
