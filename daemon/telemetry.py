@@ -1,6 +1,9 @@
 """Continuous publishing: axis state (~20 Hz), environment (~1 Hz), sample batches, log records.
 
-Rates are in real time (what a viewer sees), whatever the simulator's time scale. Every
+Rates are in real time (what a viewer sees), whatever the simulator's time scale. At
+time scale 1 the simulated instrument's stream runs on a chain of loop timers (its
+``stream_due``: one loop iteration per batch) and the axis poll shares those wake-ups
+(issue 16; benchmarks/NOTES.md has the measurements). Every
 loop survives device errors: it logs once per kind of trouble, tries to reconnect a
 lost device every few seconds, and goes on — a viewer sees the gap, the daemon stays up.
 """
@@ -18,17 +21,24 @@ from axiscal.schemas.common import clip
 
 from .aio import cancel_all
 from axiscal.bus import Bus
+from axiscal.bus.samples import SampleArrays
 from .clock import Clock
 from .drivers.base import ConnectionLost, DriverError, Interferometer, MotionController
 
 log = logging.getLogger("axiscal.daemon.telemetry")
 
 AXIS_PERIOD_S = 0.05
+AXIS_SLACK_S = 0.02  # the axes' own timer, this long after a poll is due, if the stream has not woken it
 ENV_PERIOD_S = 1.0
 RECONNECT_S = 2.0
 CALL_TIMEOUT_S = 2.0
 SAMPLES_PERIOD_S = 0.05  # at a time scale > 1: one small fresh batch per real 50 ms …
 FAST_BATCH = 4  # … of a few samples, so the preview never holds up a capture's own reads
+
+
+def _wake(fut: asyncio.Future) -> None:
+    if not fut.done():
+        fut.set_result(None)
 
 
 class _Trouble:
@@ -77,6 +87,9 @@ class Telemetry:
         self.last_env: EnvReading | None = None
         self.last_state: dict[str, AxisState] = {}
         self._tasks: list[asyncio.Task] = []
+        self._stream_tick = -math.inf  # monotonic time of the real-time stream's last wake-up
+        self._axes_due = math.inf
+        self._axes_wake: asyncio.Future | None = None  # the axes' pause, while the stream may end it
 
     def start(self) -> None:
         loop = asyncio.get_running_loop()
@@ -120,7 +133,69 @@ class Telemetry:
                 )
                 self.last_state[name] = msg
                 pubs[name].put(msg)
-            await asyncio.sleep(max(0.0, AXIS_PERIOD_S - (time.monotonic() - t0)))
+            await self._axes_pause(t0 + AXIS_PERIOD_S)
+
+    async def _axes_pause(self, due: float) -> None:
+        """Until ``due`` (monotonic). While the real-time sample stream flows, the stream's first
+        wake-up after ``due`` ends the pause (:meth:`_axes_tick`), so the poll shares that
+        wake-up instead of one of its own (issue 16: one timer for batch and state); a timer
+        :data:`AXIS_SLACK_S` later covers a stream that stalls."""
+        loop = asyncio.get_running_loop()
+        if loop.time() - self._stream_tick > AXIS_PERIOD_S + AXIS_SLACK_S:  # no stream flowing: a timer of its own
+            await asyncio.sleep(max(0.0, due - time.monotonic()))
+            return
+        fut = loop.create_future()
+        timer = loop.call_at(due + AXIS_SLACK_S, _wake, fut)
+        self._axes_due, self._axes_wake = due, fut
+        try:
+            await fut
+        finally:
+            timer.cancel()
+            self._axes_wake = None
+
+    def _axes_tick(self) -> None:
+        """The real-time stream is awake (after a put): end the axes' pause if it is due."""
+        self._stream_tick = now = time.monotonic()
+        fut = self._axes_wake
+        if fut is not None and now >= self._axes_due:
+            _wake(fut)
+
+    async def _samples_on_timer(self, pub, trouble: _Trouble, stream_due, scale: float) -> None:
+        """The real-time stream of a driver that computes its batches on demand
+        (``stream_due``, the simulated interferometer): a chain of loop timers, each putting
+        the batch that is due — one loop iteration per batch, where the driver's async
+        ``samples()`` costs a timer, a future and a task step (issue 16: −0.6 to −0.75 % of a
+        core in bench_stream, same-run A/B). Returns when the driver says its gate is
+        closed (the async stream then raises or waits as the device does); its errors
+        propagate to the caller's handlers."""
+        loop = asyncio.get_running_loop()
+        done = loop.create_future()
+        handle: asyncio.TimerHandle | None = None
+
+        def tick() -> None:
+            nonlocal handle
+            try:
+                batch, wait = stream_due()
+                if batch is not None:
+                    trouble.ok()
+                    pub.put_payload(batch.payload())
+                    self._axes_tick()
+            except Exception as exc:  # noqa: BLE001 - to the caller, as the async stream's would be
+                if not done.done():
+                    done.set_exception(exc)
+                return
+            if wait is None:
+                if not done.done():
+                    done.set_result(None)
+                return
+            handle = loop.call_at(loop.time() + max(0.0, wait) / scale, tick)
+
+        tick()
+        try:
+            await done
+        finally:
+            if handle is not None:
+                handle.cancel()
 
     async def _env(self) -> None:
         pub = self.bus.publisher(self.keys.ifm_env())
@@ -172,9 +247,16 @@ class Telemetry:
                         pub.put(b)
                         await asyncio.sleep(max(0.0, SAMPLES_PERIOD_S - (time.monotonic() - t0)))
                 else:
+                    due = getattr(self.ifm, "stream_due", None)  # batches computed on demand: our own timer
+                    if due is not None and not lockstep:
+                        await self._samples_on_timer(pub, trouble, due, scale)
                     async for b in self.ifm.samples():
                         trouble.ok()
-                        pub.put(b)
+                        if isinstance(b, SampleArrays):  # numpy rows: their payload is written from the arrays
+                            pub.put_payload(b.payload())
+                        else:
+                            pub.put(b)
+                        self._axes_tick()
                     await asyncio.sleep(1.0)  # stream ended (device closed): try again later
             except asyncio.CancelledError:
                 raise
