@@ -72,7 +72,6 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     (up/down, +/-, forward/backward) and actual_mm or deviation_um.
     """
     from axiscal.evaluation.analysis import AnalysisOptions, analyze as run_analysis, load_input
-    from axiscal.controllers.files import ControllerOptions
     from axiscal.evaluation.errors import InputError
 
     read_options = _read_options(separator, decimal, max_deviation, beam_sign, datum)
@@ -81,12 +80,6 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
             raise BadInput(f"{name} must be positive, got {value}")
     if comp_step is not None and not comp_step > 0:
         raise BadInput(f"--comp-step must be positive, got {comp_step}")
-    limits = {k: v for k, v in (("acs_max_points", acs_max_points), ("siemens_max_points", siemens_max_points))
-              if v is not None}
-    machines = ControllerOptions(step_mm=comp_step, reference_mm=reference_point, acs_axis=acs_axis,
-                                 siemens_axis=siemens_axis, fanuc_axis=fanuc_axis,
-                                 fanuc_reference_number=fanuc_reference_number,
-                                 fanuc_increment_system=fanuc_increment_system, **limits)
     if beam_sign == 0:
         raise BadInput("--beam-sign must be 1 or -1, got 0")
     opts = AnalysisOptions(reference_c=reference_temp, expansion_ppm_per_k=expansion, datum_mm=datum,
@@ -101,8 +94,15 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
         raise BadInput(f"{path}: cannot read ({exc.strerror or exc})") from None
 
     if out is not None:
+        from axiscal.controllers.files import ControllerOptions  # only the files need it (issue 16: a lean --json)
         from axiscal.evaluation.outputs import write_outputs
 
+        limits = {k: v for k, v in (("acs_max_points", acs_max_points), ("siemens_max_points", siemens_max_points))
+                  if v is not None}
+        machines = ControllerOptions(step_mm=comp_step, reference_mm=reference_point, acs_axis=acs_axis,
+                                     siemens_axis=siemens_axis, fanuc_axis=fanuc_axis,
+                                     fanuc_reference_number=fanuc_reference_number,
+                                     fanuc_increment_system=fanuc_increment_system, **limits)
         try:
             written = write_outputs(result, out, controller=machines)
         except InputError as exc:
@@ -122,6 +122,52 @@ def analyze(path: Path, as_json: bool, out: Path | None, legacy: bool | None, re
     from axiscal.evaluation.report_text import render_text
 
     click.echo(render_text(result))
+
+
+def tune_process() -> None:
+    """Settings of the short-lived ``axiscal analyze`` process, made by the console entry
+    (``clients/cli/__init__.py`` ``main``), never in a process that runs the command in-process
+    (issue 16, each measured on the 2-core machine under load; what the user set in the
+    environment wins):
+
+    * numpy asks for no transparent huge pages for its big arrays (``NUMPY_MADVISE_HUGEPAGE=0``,
+      read at numpy's import: https://numpy.org/devdocs/reference/global_state.html): a few
+      8 MB arrays gain nothing, and the kernel compacting memory to find huge pages cost up
+      to 1 s of system time;
+    * pyarrow allocates from the C heap, not mimalloc (``ARROW_DEFAULT_MEMORY_POOL=system``,
+      read at pyarrow's import: https://arrow.apache.org/docs/r/reference/MemoryPool.html):
+      mimalloc's first arena cost a Parquet read 0.1–0.7 s of system time in 4 of 6 runs,
+      the C heap 0.04–0.08 s in all;
+    * glibc keeps freed big blocks for the next array instead of unmapping them
+      (``mallopt`` M_MMAP_THRESHOLD / M_TRIM_THRESHOLD, mallopt(3)): every million-row
+      temporary was a fresh mapping to fault in and unmap again;
+    * at exit the collector skips the objects alive then (``gc.freeze``, Python's gc docs):
+      the interpreter's last full collection walked every object of numpy, polars and
+      pyarrow only to free memory the process is about to return anyway.
+    """
+    import atexit
+    import gc
+    import os
+
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+    if "pyarrow" not in sys.modules:
+        os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
+    if not any(k in os.environ for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL("libc.so.6")
+        except OSError:  # not glibc (musl, macOS, Windows): its own defaults
+            pass
+        else:
+            libc.mallopt(_M_TRIM_THRESHOLD, 1 << 30)
+            libc.mallopt(_M_MMAP_THRESHOLD, 1 << 28)
+    atexit.register(gc.freeze)
+
+
+#: glibc's mallopt parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 
 
 def _read_options(separator: str | None, decimal: str | None, max_deviation: str | None, beam_sign: int,
