@@ -8,9 +8,16 @@ process — warmed up as the worker is (``warm_up``) — builds that run's whole
 
 * the time per artefact set (median/min/max, wall and CPU of this process — plot processes'
   CPU is not in it) and where it goes (plots, PDF, DCC, the rest), and
-* the resident memory per certificate: the least-squares slope of RSS over the builds
-  after the first ``--warm-up`` (issue 16 goal 4: 0 growth per certificate; it was
-  +0.26 MB per certificate with a new WeasyPrint ``FontConfiguration`` per document).
+* the resident memory per certificate (issue 16 goal 4: 0 growth per certificate; it was
+  +0.26 MB per certificate with a new WeasyPrint ``FontConfiguration`` per document). After
+  each build the process does what the worker does (``gc.collect``, glibc ``malloc_trim``:
+  :func:`axiscal.worker.pipeline.give_back_memory`), then reads its RSS and glibc's heap in use
+  (``mallinfo2().uordblks``; pymalloc's arenas and pyarrow's pool are outside it). The
+  verdict is the Theil–Sen slope (the median of the slopes between every pair of builds) of
+  RSS over the builds after the first ``--warm-up`` — the builds in which caches fill, left
+  out and said so — robust to the steps RSS makes when an arena is mapped or given back;
+  the least-squares slope and the median/min/max of the slopes of ``--windows`` equal
+  consecutive windows (repeats within the run) are printed beside it.
 
     python benchmarks/bench_certificate.py                      # 80 builds, ~1.5 min
     python benchmarks/bench_certificate.py --builds 500         # the goal's 500 certificates
@@ -22,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import ctypes
 import gc
 import os
 import statistics
@@ -38,8 +46,51 @@ FLAT_MB = 0.02
 
 
 def slope(xs: list[float], ys: list[float]) -> float:
+    """Least-squares slope of ``ys`` over ``xs``."""
     mx, my = statistics.fmean(xs), statistics.fmean(ys)
     return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+
+
+def theil_sen(xs: list[float], ys: list[float]) -> float:
+    """The median of the slopes between every pair of points (Theil 1950, Sen 1968): a
+    step of RSS (an arena mapped, a trim that gives one back) moves it far less than the
+    least-squares slope, and a steady growth still shows in full."""
+    return statistics.median((ys[j] - ys[i]) / (xs[j] - xs[i])
+                             for i in range(len(xs)) for j in range(i + 1, len(xs)) if xs[j] != xs[i])
+
+
+def window_slopes(xs: list[float], ys: list[float], windows: int) -> list[float]:
+    """Least-squares slopes of ``windows`` equal consecutive slices (each a repeat within the run)."""
+    n = len(xs) // windows
+    return [slope(xs[k * n:(k + 1) * n], ys[k * n:(k + 1) * n]) for k in range(windows) if n >= 3]
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(f, ctypes.c_size_t) for f in
+                ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+
+def heap_in_use_mb() -> float:
+    """glibc's heap in use (``mallinfo2().uordblks``, MB), NaN without glibc ≥ 2.33."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallinfo2.restype = _MallInfo2
+        return libc.mallinfo2().uordblks / 2**20
+    except (OSError, AttributeError):
+        return float("nan")
+
+
+def give_back_memory() -> None:
+    """What the worker does after each build (``worker/pipeline.py``); a checkout without it: malloc_trim here."""
+    try:
+        from axiscal.worker.pipeline import give_back_memory as worker_gives_back
+    except ImportError:  # before issue 16 goal 4 (the same command measures both)
+        try:
+            ctypes.CDLL("libc.so.6").malloc_trim(0)
+        except (OSError, AttributeError):
+            pass
+    else:
+        worker_gives_back()
 
 
 def phases():
@@ -67,7 +118,11 @@ def stats(xs: list[float]) -> str:
     return f"median {statistics.median(xs):.3f}  min {min(xs):.3f}  max {max(xs):.3f}"
 
 
-def main(builds: int, warm: int, plots: str | None, processes: int) -> int:
+def stats4(xs: list[float]) -> str:
+    return f"median {statistics.median(xs):+.4f}  min {min(xs):+.4f}  max {max(xs):+.4f}" if xs else "(too few builds)"
+
+
+def main(builds: int, warm: int, plots: str | None, processes: int, windows: int = 4) -> int:
     from axiscal.artefacts import build_artefacts, parse_plots
     from axiscal.evaluation.report import warm_up
 
@@ -85,7 +140,7 @@ def main(builds: int, warm: int, plots: str | None, processes: int) -> int:
     warm_up()
     pooled = plotpool.start(processes) if plotpool else False  # as `axiscal worker --plot-processes` does at its start
     proc = psutil.Process()
-    walls, cpus, rss, per_phase = [], [], [], []
+    walls, cpus, rss, heap, per_phase = [], [], [], [], []
     for i in range(builds):
         spent.clear()
         t, c = time.perf_counter(), time.process_time()
@@ -94,12 +149,15 @@ def main(builds: int, warm: int, plots: str | None, processes: int) -> int:
         cpus.append(time.process_time() - c)
         assert r.error is None, r.error
         per_phase.append(dict(spent))
+        del r
         gc.collect()
+        give_back_memory()
         rss.append(proc.memory_info().rss / 2**20)
+        heap.append(heap_in_use_mb())
     if pooled:
         plotpool.stop()
-    after = list(range(warm, builds))
-    per_cert = slope([float(i) for i in after], [rss[i] for i in after])
+    xs = [float(i) for i in range(warm, builds)]
+    per_cert = theil_sen(xs, rss[warm:])
     print(f"seed program 10 × 5 pendulum, {builds} artefact sets of one stored run in one process "
           f"({len(r.plots)} plots, {processes} plot processes), {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.1f}")
@@ -112,8 +170,15 @@ def main(builds: int, warm: int, plots: str | None, processes: int) -> int:
     print(f"  {'the rest':<18} wall s: {stats(other)}  (store read, analysis, data files, HTML, manifest)")
     step = max(1, builds // 10)
     print("RSS MB after n builds: " + " ".join(f"{i + 1}:{rss[i]:.1f}" for i in range(step - 1, builds, step)))
-    print(f"RSS: {rss[warm]:.1f} MB after {warm + 1} builds -> {rss[-1]:.1f} MB after {builds}; "
-          f"slope {per_cert:+.4f} MB per certificate (flat: <= {FLAT_MB} MB; it was +0.26)")
+    print(f"RSS: {rss[warm]:.1f} MB after {warm + 1} builds -> {rss[-1]:.1f} MB after {builds}; left out of the slopes: "
+          f"builds 1-{warm} (caches filling: --warm-up)")
+    ws = window_slopes(xs, rss[warm:], windows)
+    hs = window_slopes(xs, heap[warm:], windows)
+    print(f"RSS slope MB per certificate, builds {warm + 1}-{builds}: Theil-Sen {per_cert:+.4f}, least squares "
+          f"{slope(xs, rss[warm:]):+.4f}; {len(ws)} windows of {len(xs) // windows}: {stats4(ws)}")
+    print(f"glibc heap in use: {heap[warm]:.2f} -> {heap[-1]:.2f} MB, Theil-Sen {theil_sen(xs, heap[warm:]):+.4f} MB per "
+          f"certificate; windows: {stats4(hs)}")
+    print(f"verdict: Theil-Sen RSS slope {per_cert:+.4f} MB per certificate (flat: <= {FLAT_MB} MB; it was +0.26)")
     return 0 if per_cert <= FLAT_MB else 1
 
 
@@ -123,7 +188,8 @@ if __name__ == "__main__":
     ap.add_argument("--warm-up", type=int, default=20, help="builds left out of the memory slope")
     ap.add_argument("--plots", default=None, help="plot kinds (default: the program's five; none: no plots)")
     ap.add_argument("--plot-processes", type=int, default=0, help="plot processes, as the worker's option (default 0)")
+    ap.add_argument("--windows", type=int, default=4, help="consecutive windows of the memory slope, each a repeat (default 4)")
     a = ap.parse_args()
     if a.builds <= a.warm_up + 10:
         ap.error("--builds must exceed --warm-up by more than 10")
-    sys.exit(main(a.builds, a.warm_up, a.plots, a.plot_processes))
+    sys.exit(main(a.builds, a.warm_up, a.plots, a.plot_processes, a.windows))
