@@ -43,11 +43,11 @@ def build_run(d: Path, replay: PointReplay, samples: SampleReplay, *, plots: Seq
             result = record_unevaluated(d, str(exc), sw=sw, verification=verification)
         if result.error and certificates is not None and replay.start is not None:
             certificates.not_evaluated(d, replay.start.run_id, result.error)  # the gap in the numbers, explained
-        _give_back_memory()
+        give_back_memory()
         return result
 
 
-def _give_back_memory() -> None:
+def give_back_memory() -> None:
     """Return the heap a build freed to the OS (glibc ``malloc_trim``): a long-running worker's
     RSS then follows what it holds, not the high-water mark of the layout and plot buffers
     (issue 16 goal 4). No-op where there is no glibc."""

@@ -1,0 +1,61 @@
+"""The worker's memory per certificate (issue 16 goal 4): nothing a build leaves behind grows.
+
+Measured on glibc's heap in use (``mallinfo2().uordblks`` after ``gc.collect`` and
+``malloc_trim``), not on RSS: native leaks of a few hundred bytes per text layout show there
+at once and deterministically, where RSS moves in pages and arena steps. The whole path over
+hundreds of artefact sets is ``benchmarks/bench_certificate.py`` (its Theil–Sen RSS slope).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+
+import pytest
+
+from axiscal.evaluation.report.render import CSS, TEMPLATES, write_pdf
+from axiscal.worker.pipeline import give_back_memory
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(f, ctypes.c_size_t) for f in
+                ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+
+def heap_in_use() -> int:
+    """glibc's heap in use after a full collection and a trim (bytes)."""
+    gc.collect()
+    give_back_memory()
+    libc = ctypes.CDLL("libc.so.6")
+    libc.mallinfo2.restype = _MallInfo2
+    return libc.mallinfo2().uordblks
+
+
+def figures_page(rows: int = 25) -> str:
+    """A page styled by the certificate's own stylesheet with its figures table (``td.num``)."""
+    css = (TEMPLATES / CSS).read_text(encoding="utf-8")
+    body = "".join(f"<tr><td class='desc'>figure {i}</td><td class='sym'>E{i}</td><td class='num'>{i * 1.234:.3f}</td></tr>"
+                   for i in range(rows))
+    return f"<html><head><style>{css}</style></head><body><table class='metrics'>{body}</table></body></html>"
+
+
+def test_the_certificate_stylesheet_leaves_nothing_behind_per_document(tmp_path):
+    """WeasyPrint 70 leaks a Pango attribute and an attribute list for every text layout whose
+    style asks for OpenType features (``font-variant-*``, ``font-feature-settings``: its
+    ``Layout.setup`` makes a new ``pango_attr_font_features_new`` each time and never unrefs the
+    list) — ~19 KiB per certificate from one ``tabular-nums``. The stylesheet asks for none."""
+    try:
+        heap_in_use()
+    except (OSError, AttributeError):
+        pytest.skip("no glibc mallinfo2")
+    page = figures_page()
+    for _ in range(3):  # warm: the shared font configuration and its caches filled
+        write_pdf(page, tmp_path, tmp_path / "warm.pdf")
+    before = heap_in_use()
+    n = 8
+    for _ in range(n):
+        write_pdf(page, tmp_path, tmp_path / "doc.pdf")
+    per_doc = (heap_in_use() - before) / n
+    # with tabular-nums: ~18 KiB per document of this page (25 figures); without: 1-2 KiB, of which
+    # 128 bytes per font are WeasyPrint's (pdf/fonts.py never frees pango_font_description_to_string)
+    assert per_doc < 5 * 1024, f"glibc heap grew {per_doc:.0f} bytes per document"
