@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
@@ -33,7 +34,7 @@ class Guard:
         self.by = by
         self.trust = TrustStore(known_cells or data_dir / KNOWN_CELLS,
                                 {f"{keys.prefix}/{c}": k for c, k in pinned.items()})
-        self.events: list[SecurityEvent] = []  # as published (tests, logs)
+        self.events: deque[SecurityEvent] = deque(maxlen=1000)  # the latest, as published (tests, logs); bounded
         self._publish = publish
         self._failed = failed
         self._refused: dict[str, str] = {}  # run id → reason already reported (one event per run and reason)

@@ -25,9 +25,13 @@ one worker per data dir.
 from __future__ import annotations
 
 import asyncio
+import contextvars
+import functools
 import logging
 import os
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +61,19 @@ from .watch import RunWatch, on_loop
 
 log = logging.getLogger("axiscal.worker")
 
+#: how many run ids :attr:`Worker.built` keeps (the latest): a worker that runs for years must
+#: not remember every run it built (issue 16 goal 4: memory flat per certificate)
+RECENT_RUNS = 1000
+
+
+def _build_executor() -> ThreadPoolExecutor:
+    """One thread (made at its first task) for the worker's warm-up and builds."""
+    return ThreadPoolExecutor(1, thread_name_prefix=BUILD_THREAD)
+
+
+#: the name of the worker's build thread (logs, tests)
+BUILD_THREAD = "axiscal-worker-build"
+
 
 class Worker:
     def __init__(self, keys: Keys, data_dir: str | os.PathLike, settings: WorkerSettings | None = None):
@@ -65,7 +82,7 @@ class Worker:
         self.settings = s = settings or WorkerSettings()
         self.software_version = software_version()
         self.bus: Bus | None = None
-        self.built: list[str] = []  # run ids built by this process, in order (tests, logs)
+        self.built: deque[str] = deque(maxlen=RECENT_RUNS)  # the latest run ids built by this process, in order (tests, logs)
         self.rescans = 0  # completed rescans (tests, logs)
         self.backoff = Backoff(s.rescan_s, s.backoff_max_s)
         self.guard = Guard(keys, f"worker {s.worker_id}", self.data_dir, s.known_cells, s.public_keys,
@@ -86,6 +103,7 @@ class Worker:
         self._stopping = False
         self._plot_pool = False  # this worker holds a share of the plot processes (artefacts.plotpool)
         self._busy: str | None = None
+        self._build_thread = _build_executor()  # the one thread that warms up and builds (_on_build_thread)
 
     # what tests and logs read
     @property
@@ -134,7 +152,7 @@ class Worker:
         if s.warm_up or s.plot_processes:
             try:
                 if s.warm_up:
-                    await asyncio.to_thread(warm_up)
+                    await self._on_build_thread(warm_up)
                 self._plot_pool = await asyncio.to_thread(plotpool.start, s.plot_processes)  # issue 16: plots side by side
             except BaseException:
                 await self._leave()
@@ -170,6 +188,8 @@ class Worker:
         if self._plot_pool:
             self._plot_pool = False
             await asyncio.to_thread(plotpool.stop)
+        self._build_thread.shutdown(wait=False)  # a build still going (stop's grace ran out) ends on its own
+        self._build_thread = _build_executor()  # its thread is made at the first call only
         self.watch.close()
         if self._token_sub is not None:
             try:
@@ -180,6 +200,15 @@ class Worker:
         if self.bus is not None:
             await self.bus.close()
         self._lock.release()
+
+    async def _on_build_thread(self, fn, *args, **kwargs):
+        """``fn(*args, **kwargs)`` on the worker's one build thread (as :func:`asyncio.to_thread`
+        would, context included). One thread, not the loop's pool: glibc gives each new thread
+        its own malloc arena, and a build that lands on another pool thread each time grows one
+        arena after the other to its high-water mark — RSS rising in steps of several MB with
+        the number of threads the pool has made (more under load, issue 16 goal 4)."""
+        call = functools.partial(contextvars.copy_context().run, fn, *args, **kwargs)
+        return await asyncio.get_running_loop().run_in_executor(self._build_thread, call)
 
     async def _drain_current(self) -> None:
         while self._busy is not None:
@@ -338,9 +367,9 @@ class Worker:
             self.guard.refuse(run_id, exc.what, f"{exc}; not evaluated", zid)
             return
         t0 = time.monotonic()
-        result = await asyncio.to_thread(pipeline.build_run, d, replay, samples, plots=self.settings.plots,
-                                         sw=self.software_version, verification=verified.statement(),
-                                         certificates=self.certificates)
+        result = await self._on_build_thread(pipeline.build_run, d, replay, samples, plots=self.settings.plots,
+                                             sw=self.software_version, verification=verified.statement(),
+                                             certificates=self.certificates)
         self.backoff.clear(run_id)
         if result.error:
             log.warning("worker: run %s (%s, %d point(s)) not evaluated: %s; marked, not retried", run_id,

@@ -59,3 +59,28 @@ def test_the_certificate_stylesheet_leaves_nothing_behind_per_document(tmp_path)
     # with tabular-nums: ~18 KiB per document of this page (25 figures); without: 1-2 KiB, of which
     # 128 bytes per font are WeasyPrint's (pdf/fonts.py never frees pango_font_description_to_string)
     assert per_doc < 5 * 1024, f"glibc heap grew {per_doc:.0f} bytes per document"
+
+
+
+async def test_the_warm_up_and_every_build_run_on_the_workers_one_build_thread(tmp_path):
+    """Not on the event loop's thread pool (``asyncio.to_thread``): glibc gives each thread its
+    own malloc arena, and builds hopping across the pool's threads grew the worker's RSS by
+    ~20 MB over its 6 threads (15 MB more than on one thread) — the soak's unexplained +13 MB
+    under load. Here the loop's pool is kept busy meanwhile, so a pool would use a new thread."""
+    import asyncio
+    import threading
+
+    from axiscal.worker.service import BUILD_THREAD, Worker
+    from tests.support.bus import KEYS
+
+    w = Worker(KEYS, tmp_path / "var")
+    release = threading.Event()
+    busy = asyncio.ensure_future(asyncio.to_thread(release.wait, 5.0))  # the loop's pool: one thread taken
+    try:
+        first = await w._on_build_thread(threading.current_thread)
+        second = await w._on_build_thread(threading.current_thread)
+    finally:
+        release.set()
+        await busy
+        w._build_thread.shutdown()
+    assert first is second and first.name.startswith(BUILD_THREAD), (first.name, second.name)
