@@ -67,7 +67,7 @@ def settings_from(config_path: str | None, *, connect: Sequence[str] = (), liste
         listen=list(listen) or [any_port(e) for e in site.zenoh.listen], zenoh_config_file=zenoh_file,
         worker_id=worker_id or default_worker_id(), rescan_s=rescan, plots=plot_list,
         public_keys={keys.cell: site.public_key} if site.public_key else {}, certificate=site.certificate, seal=seal,
-        plot_processes=plot_processes or 0)
+        plot_processes=plot_processes or 0, gc_freeze=True)
     return keys, data_dir or site.data_dir, settings
 
 

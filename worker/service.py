@@ -27,6 +27,7 @@ from __future__ import annotations
 import asyncio
 import contextvars
 import functools
+import gc
 import logging
 import os
 import time
@@ -64,6 +65,17 @@ log = logging.getLogger("axiscal.worker")
 #: how many run ids :attr:`Worker.built` keeps (the latest): a worker that runs for years must
 #: not remember every run it built (issue 16 goal 4: memory flat per certificate)
 RECENT_RUNS = 1000
+
+
+def freeze_warm_heap() -> int:
+    """Collect, then freeze what is alive (``gc.freeze``, Python 3.7+: "move them to a permanent
+    generation and ignore them in all the future collections"); the number frozen. Called once,
+    after the warm-up and before the first build, so no build's garbage is frozen with it: the
+    ~160 000 objects of the imports, fonts and caches are never scanned again, and a full
+    collection during a build (about one per certificate) costs its young objects only."""
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def _build_executor() -> ThreadPoolExecutor:
@@ -157,6 +169,8 @@ class Worker:
             except BaseException:
                 await self._leave()
                 raise
+        if s.gc_freeze:  # the builder is not running yet: nothing of a build is frozen
+            log.debug("worker: %d objects frozen after the warm-up", freeze_warm_heap())
         self._tasks = [loop.create_task(self._builder(), name="worker builder"),
                        loop.create_task(self._rescanner(), name="worker rescan")]
         log.info("worker %s for cell %s up: data in %s, connected to %s", s.worker_id, k.cell, self.data_dir,

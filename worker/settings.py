@@ -37,6 +37,11 @@ class WorkerSettings:
     rescan_s: float = 10.0
     plots: list[str] | None = None  # None: what each run's program asks for
     warm_up: bool = True
+    #: after the warm-up, move every object alive then (modules, fonts, caches) out of the
+    #: collector's sight (``gc.freeze``; :func:`.service.freeze_warm_heap`): each full collection
+    #: during a build then scans the build's objects only. The ``axiscal worker`` process does
+    #: (:mod:`.process`); a worker inside another process (tests, the demo) does not freeze its host
+    gc_freeze: bool = False
     #: processes drawing a certificate's plots side by side (artefacts.plotpool; issue 16); 0: drawn in the
     #: worker, one after the other (the default: on a loaded 2-core machine the pool measured no gain)
     plot_processes: int = 0

@@ -84,3 +84,20 @@ async def test_the_warm_up_and_every_build_run_on_the_workers_one_build_thread(t
         await busy
         w._build_thread.shutdown()
     assert first is second and first.name.startswith(BUILD_THREAD), (first.name, second.name)
+
+
+def test_the_worker_process_freezes_its_warm_heap_and_a_hosted_worker_does_not(tmp_path):
+    """``axiscal worker`` freezes what is alive after its warm-up (``gc.freeze``: full collections
+    during a build skip the imports' ~160 000 objects; −4 % CPU per certificate measured,
+    benchmarks/NOTES.md); a worker inside another process (tests, the demo) leaves its host's
+    collector alone."""
+    from axiscal.worker.process import settings_from
+    from axiscal.worker.service import freeze_warm_heap
+    from axiscal.worker.settings import WorkerSettings
+
+    assert settings_from(None, data_dir=str(tmp_path))[2].gc_freeze is True
+    assert WorkerSettings().gc_freeze is False
+    try:
+        assert freeze_warm_heap() > 1000 and gc.get_freeze_count() > 1000
+    finally:
+        gc.unfreeze()
