@@ -72,7 +72,8 @@ def freeze_warm_heap() -> int:
     generation and ignore them in all the future collections"); the number frozen. Called once,
     after the warm-up and before the first build, so no build's garbage is frozen with it: the
     ~160 000 objects of the imports, fonts and caches are never scanned again, and a full
-    collection during a build (about one per certificate) costs its young objects only."""
+    collection during a build (about one per certificate) costs its young objects only: the
+    collector's CPU per certificate 0.35 → 0.20 s (benchmarks/NOTES.md, issue 16)."""
     gc.collect()
     gc.freeze()
     return gc.get_freeze_count()

@@ -88,7 +88,7 @@ async def test_the_warm_up_and_every_build_run_on_the_workers_one_build_thread(t
 
 def test_the_worker_process_freezes_its_warm_heap_and_a_hosted_worker_does_not(tmp_path):
     """``axiscal worker`` freezes what is alive after its warm-up (``gc.freeze``: full collections
-    during a build skip the imports' ~160 000 objects; −4 % CPU per certificate measured,
+    during a build skip the imports' ~160 000 objects; 4–13 % less CPU per certificate measured,
     benchmarks/NOTES.md); a worker inside another process (tests, the demo) leaves its host's
     collector alone."""
     from axiscal.worker.process import settings_from
