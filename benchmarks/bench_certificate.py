@@ -149,7 +149,8 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
         cpus.append(time.process_time() - c)
         assert r.error is None, r.error
         per_phase.append(dict(spent))
-        del r
+        n_plots = len(r.plots)
+        del r  # nothing of the build kept while the memory is read
         gc.collect()
         give_back_memory()
         rss.append(proc.memory_info().rss / 2**20)
@@ -159,7 +160,7 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
     xs = [float(i) for i in range(warm, builds)]
     per_cert = theil_sen(xs, rss[warm:])
     print(f"seed program 10 × 5 pendulum, {builds} artefact sets of one stored run in one process "
-          f"({len(r.plots)} plots, {processes} plot processes), {os.cpu_count()} cores, "
+          f"({n_plots} plots, {processes} plot processes), {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.1f}")
     print(f"per artefact set, wall s: {stats(walls)}")
     print(f"per artefact set, CPU s:  {stats(cpus)}")
