@@ -30,11 +30,14 @@ from tests.support.faults import Process, base_config, connect_when_up, wait_wor
 JOBS = 50
 WARM_UP = 10
 #: growth allowed after the warm-up, per process. The daemon measured < 2 MB. The worker grew
-#: 0.27 MB per artefact set (a new WeasyPrint FontConfiguration per PDF, ≈ 11 MB over these 40
-#: runs) until issue 16 — one shared per process: 2.2 MB over the 40 alone, but +13 MB once in a
-#: CI run beside the other xdist worker (not explained yet: issue 16 goal 4 is open). The leak per
-#: document is pinned exactly by tests/evaluation/test_pdf_memory.py; this bound catches gross growth.
-RSS_BOUND_MB = {"daemon": 6.0, "worker": 20.0}
+#: 0.27 MB per artefact set (a new WeasyPrint FontConfiguration per PDF) until issue 16, then
+#: +2–13 MB: builds ran on whichever thread of the loop's pool was free, each thread with its own
+#: glibc arena grown to a build's high-water mark (more threads busy under load: the +13 MB beside
+#: the other xdist worker), and ~19 KiB per PDF leaked by WeasyPrint for a `tabular-nums` in the
+#: stylesheet. One build thread and no font features (issue 16 goal 4): +1.8 MB over 20 artefact
+#: sets of a 30-job probe beside another soak (before: +4.8 MB, 15 MB higher throughout). The
+#: leak per document is pinned exactly by tests/worker/test_memory.py.
+RSS_BOUND_MB = {"daemon": 6.0, "worker": 6.0}
 FD_BOUND = 5
 
 pytestmark = pytest.mark.slow
