@@ -10,7 +10,9 @@ process — warmed up as the worker is (``warm_up``) — builds that run's whole
   CPU is not in it) and where it goes (plots, PDF, DCC, the rest), and
 * the resident memory per certificate (issue 16 goal 4: 0 growth per certificate; it was
   +0.26 MB per certificate with a new WeasyPrint ``FontConfiguration`` per document). After
-  each build the process does what the worker does (``gc.collect``, glibc ``malloc_trim``:
+  each build the process collects (``gc.collect``: a build leaves ~38 000 objects in cycles, which
+  the worker leaves to the collector's own schedule — a collection there would add ~0.1 s before
+  the PDF is published) and trims as the worker does (glibc ``malloc_trim``:
   :func:`axiscal.worker.pipeline.give_back_memory`), then reads its RSS and glibc's heap in use
   (``mallinfo2().uordblks``; pymalloc's arenas and pyarrow's pool are outside it). The
   verdict is the Theil–Sen slope (the median of the slopes between every pair of builds) of
