@@ -159,8 +159,8 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
         heap.append(heap_in_use_mb())
     if pooled:
         plotpool.stop()
-    xs = [float(i) for i in range(warm, builds)]
-    per_cert = theil_sen(xs, rss[warm:])
+    nth = [float(i) for i in range(warm, builds)]  # the builds the memory slopes are over
+    per_cert = theil_sen(nth, rss[warm:])
     print(f"seed program 10 × 5 pendulum, {builds} artefact sets of one stored run in one process "
           f"({n_plots} plots, {processes} plot processes), {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.1f}")
@@ -175,11 +175,11 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
     print("RSS MB after n builds: " + " ".join(f"{i + 1}:{rss[i]:.1f}" for i in range(step - 1, builds, step)))
     print(f"RSS: {rss[warm]:.1f} MB after {warm + 1} builds -> {rss[-1]:.1f} MB after {builds}; left out of the slopes: "
           f"builds 1-{warm} (caches filling: --warm-up)")
-    ws = window_slopes(xs, rss[warm:], windows)
-    hs = window_slopes(xs, heap[warm:], windows)
+    ws = window_slopes(nth, rss[warm:], windows)
+    hs = window_slopes(nth, heap[warm:], windows)
     print(f"RSS slope MB per certificate, builds {warm + 1}-{builds}: Theil-Sen {per_cert:+.4f}, least squares "
-          f"{slope(xs, rss[warm:]):+.4f}; {len(ws)} windows of {len(xs) // windows}: {stats4(ws)}")
-    print(f"glibc heap in use: {heap[warm]:.2f} -> {heap[-1]:.2f} MB, Theil-Sen {theil_sen(xs, heap[warm:]):+.4f} MB per "
+          f"{slope(nth, rss[warm:]):+.4f}; {len(ws)} windows of {len(nth) // windows}: {stats4(ws)}")
+    print(f"glibc heap in use: {heap[warm]:.2f} -> {heap[-1]:.2f} MB, Theil-Sen {theil_sen(nth, heap[warm:]):+.4f} MB per "
           f"certificate; windows: {stats4(hs)}")
     print(f"verdict: Theil-Sen RSS slope {per_cert:+.4f} MB per certificate (flat: <= {FLAT_MB} MB; it was +0.26)")
     return 0 if per_cert <= FLAT_MB else 1
