@@ -82,6 +82,15 @@ def heap_in_use_mb() -> float:
         return float("nan")
 
 
+def rss_parts_mb() -> tuple[float, float]:
+    """(anonymous, file-backed) resident MB (``/proc/self/status`` RssAnon, RssFile); NaN elsewhere."""
+    try:
+        fields = dict(line.split(":", 1) for line in Path("/proc/self/status").read_text().splitlines() if ":" in line)
+        return tuple(float(fields[k].split()[0]) / 1024 for k in ("RssAnon", "RssFile"))  # type: ignore[return-value]
+    except (OSError, KeyError, ValueError):
+        return float("nan"), float("nan")
+
+
 def give_back_memory() -> None:
     """What the worker does after each build (``worker/pipeline.py``); a checkout without it: malloc_trim here."""
     try:
@@ -142,7 +151,7 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
     warm_up()
     pooled = plotpool.start(processes) if plotpool else False  # as `axiscal worker --plot-processes` does at its start
     proc = psutil.Process()
-    walls, cpus, rss, heap, per_phase = [], [], [], [], []
+    walls, cpus, rss, heap, parts, per_phase = [], [], [], [], [], []
     for i in range(builds):
         spent.clear()
         t, c = time.perf_counter(), time.process_time()
@@ -157,6 +166,7 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
         give_back_memory()
         rss.append(proc.memory_info().rss / 2**20)
         heap.append(heap_in_use_mb())
+        parts.append(rss_parts_mb())
     if pooled:
         plotpool.stop()
     nth = [float(i) for i in range(warm, builds)]  # the builds the memory slopes are over
@@ -181,6 +191,9 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
           f"{slope(nth, rss[warm:]):+.4f}; {len(ws)} windows of {len(nth) // windows}: {stats4(ws)}")
     print(f"glibc heap in use: {heap[warm]:.2f} -> {heap[-1]:.2f} MB, Theil-Sen {theil_sen(nth, heap[warm:]):+.4f} MB per "
           f"certificate; windows: {stats4(hs)}")
+    anon, files = [p[0] for p in parts[warm:]], [p[1] for p in parts[warm:]]
+    print(f"RSS anonymous {anon[0]:.1f} -> {anon[-1]:.1f} MB, Theil-Sen {theil_sen(nth, anon):+.4f}; file-backed "
+          f"{files[0]:.1f} -> {files[-1]:.1f} MB, Theil-Sen {theil_sen(nth, files):+.4f} MB per certificate")
     print(f"verdict: Theil-Sen RSS slope {per_cert:+.4f} MB per certificate (flat: <= {FLAT_MB} MB; it was +0.26)")
     return 0 if per_cert <= FLAT_MB else 1
 
