@@ -9,8 +9,9 @@ or the evaluation.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from axiscal.schemas.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from .client import DEFAULT_ENDPOINT, FINAL_STATES, Cell, Subscription, client_config
@@ -31,13 +32,7 @@ _HOME = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(home, __name__), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__, _ = lazy_exports(__name__, _HOME, globals())
 
 
 __all__ = [

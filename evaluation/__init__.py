@@ -51,7 +51,9 @@ Errors
     one line naming the file, row/line and column.
 """
 
-#: exported name -> the module that defines it: loaded on first use (PEP 562), so that
+from axiscal.schemas.lazy import lazy_exports
+
+#: exported name -> the module that defines it: loaded on first use (PEP 562, schemas/lazy.py), so that
 #: ``from axiscal.evaluation.analysis import analyze`` does not import the legacy reader,
 #: the controller files and the conformity statement a points table does not need (issue 16)
 _EXPORTS = {
@@ -70,19 +72,4 @@ _EXPORTS = {
 }
 
 
-def __getattr__(name: str) -> object:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from importlib import import_module
-
-    value = getattr(import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_EXPORTS})
-
-
-__all__ = sorted(_EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS, globals())

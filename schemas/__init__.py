@@ -5,7 +5,7 @@ Pure data: nothing here talks to Zenoh or to hardware, so any client can import 
 
 from __future__ import annotations
 
-from importlib import import_module
+from .lazy import lazy_exports
 
 #: exported name -> the module that defines it, imported on first use (PEP 562): a client
 #: that needs one table or label (``axiscal analyze``: ``tables``, ``metrics``) does not
@@ -45,17 +45,4 @@ _EXPORTS: dict[str, str] = {
 }
 
 
-def __getattr__(name: str) -> object:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_EXPORTS})
-
-
-__all__ = sorted(_EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS, globals())
