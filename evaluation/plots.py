@@ -213,7 +213,8 @@ def encode_png(rgb: np.ndarray, dpi: float = DPI) -> bytes:
 
     Filter None because the plots are mostly flat colour that deflate's run matching already
     catches: on the seed's plots it is smaller than PIL's adaptive filtering at level 1 and
-    ~2.5× faster. WeasyPrint decodes the file and re-encodes the pixels for the PDF anyway."""
+    ~2.5× faster. The certificate's PDF takes this IDAT stream as it is
+    (:func:`.report.render.png_idat`), so what is written here is what the PDF holds."""
     h, w, _ = rgb.shape
     raw = np.zeros((h, 1 + 3 * w), dtype=np.uint8)
     raw[:, 1:] = rgb.reshape(h, 3 * w)
