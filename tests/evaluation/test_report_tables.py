@@ -19,8 +19,12 @@ FIXED = {"positions", "compensation", "iso-table", "vdi-table", "unc", "angles"}
 
 @pytest.fixture(scope="module")
 def certificate_html(tmp_path_factory) -> str:
+    from axiscal.schemas.certificate import CertificateRecord
+    from axiscal.store.certificate import write_certificate
+
     d = tmp_path_factory.mktemp("cert")
     shutil.copy(EXAMPLE, d / "points.parquet")
+    write_certificate(d, CertificateRecord(number="AXC-TEST-000001", assigned_at="2026-01-01T00:00:00Z"))  # a draft: number top left
     r = build_artefacts(d, plots=[])
     assert r.error is None
     return (d / "report.html").read_text(encoding="utf-8")
@@ -95,3 +99,23 @@ def test_no_figure_runs_out_of_its_cell_or_wraps(certificate_html, variant):
             assert len(_lines(cell)) <= 1, (name, text)
             checked += 1
     assert checked > 250
+
+
+def test_the_page_margin_boxes_have_their_widths_given_and_one_line_each(certificate_html):
+    """The certificate number (top left) and the page number (bottom right) have their widths given, so
+    WeasyPrint does not measure every page's header and footer texts to share the width; the other box of each
+    pair takes the rest, and every text still fits on one line (also a long run id and software version)."""
+    import weasyprint
+    from weasyprint.formatting_structure import boxes
+
+    long = certificate_html.replace("Certificate AXC-TEST-000001", "Certificate AXC-TEST-LABORATORY-2026-000001")
+    long = re.sub(r"run r[0-9A-Za-z\-]+", "run r20261215-153315-X-4113-long-long", long, count=1)
+    for html in (certificate_html, long):
+        page = weasyprint.HTML(string=html, base_url="about:blank").render().pages[0]._page_box
+        got = {b.at_keyword: b for b in page.children if isinstance(b, boxes.MarginBox)}
+        assert {"@top-left", "@top-right", "@bottom-left", "@bottom-right"} <= set(got)
+        width = page.width  # the page area inside its margins
+        assert got["@top-left"].margin_width() == pytest.approx(0.4 * width)
+        assert got["@bottom-right"].margin_width() == pytest.approx(0.2 * width)
+        for b in got.values():
+            assert len([x for x in b.descendants() if isinstance(x, boxes.LineBox)]) == 1, b.at_keyword
