@@ -67,23 +67,45 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+#: the end-of-stream marker of an Arrow IPC stream (continuation 0xFFFFFFFF, length 0)
+_EOS = b"\xff\xff\xff\xff\x00\x00\x00\x00"
+
+
 class _Stream:
-    """One IPC stream segment; every write is flushed (in the OS before it returns), :meth:`sync` fsyncs."""
+    """One IPC stream segment; every write is flushed (in the OS before it returns), :meth:`sync` fsyncs.
+
+    The stream is written message by message, as the Arrow IPC streaming format lays it out
+    (https://arrow.apache.org/docs/format/Columnar.html#ipc-streaming-format: the schema
+    message, record-batch messages, the end-of-stream marker), from pyarrow's own
+    ``Schema.serialize`` / ``RecordBatch.serialize`` — the bytes ``pa.ipc.new_stream``
+    writes, one ``write`` per batch (tests/daemon/test_journal.py compares them). A
+    batch is built from its rows as one struct array (one conversion instead of one
+    per column: ~50 instead of ~160 µs for a point's 31 columns; issue 16 goal 1). The
+    schema goes out at creation, so a reader of a fresh segment sees an empty table.
+    """
 
     def __init__(self, path: Path, schema: pa.Schema):
         self.path = path
         self.schema = schema
+        self._names = schema.names
+        self._type = pa.struct(list(schema))
         self._file = open(path, "wb")
-        self._writer = pa.ipc.new_stream(self._file, schema)
+        self._file.write(schema.serialize())
         self.dirty = True
         self._sync()
         _fsync_dir(path.parent)
 
     def write(self, columns: dict) -> None:
-        batch = pa.RecordBatch.from_pydict(columns, schema=self.schema)
-        self._writer.write_batch(batch)
+        self._file.write(self.batch(columns).serialize())
         self._file.flush()
         self.dirty = True
+
+    def batch(self, columns: dict) -> pa.RecordBatch:
+        """``columns`` (name → list, every column of the schema in its order) as one record batch."""
+        if list(columns) != self._names:  # a struct conversion would fill a missing column with nulls
+            raise ValueError(f"{self.path.name}: columns {list(columns)} are not the stream's {self._names}")
+        rows = [dict(zip(self._names, r)) for r in zip(*columns.values())]
+        return pa.RecordBatch.from_struct_array(pa.array(rows, type=self._type))
 
     def sync(self) -> None:
         """fsync what was written since the last sync (no-op when nothing was)."""
@@ -97,7 +119,7 @@ class _Stream:
 
     def close(self) -> None:
         try:
-            self._writer.close()
+            self._file.write(_EOS)
             self._sync()
         finally:
             self._file.close()

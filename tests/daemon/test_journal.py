@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 import subprocess
 import sys
+import tempfile
 import textwrap
 
+import msgspec
 import pyarrow as pa
 
 from axiscal.store import journal as jr
@@ -115,3 +117,83 @@ def test_points_whose_raw_samples_never_reached_the_disk_are_named(tmp_path):
     assert jr.missing_samples(d) == [1]
     (note,) = jr.journal_notes(d)
     assert "raw samples of 1 journalled point(s) not on disk (seq 1)" in note
+
+
+# ---- the stream's bytes (issue 16 goal 1: a batch per point without pyarrow's per-column conversion) ----
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from axiscal.store.tables import env_columns, point_columns, sample_columns  # noqa: E402
+from axiscal.schemas import CaptureSamples  # noqa: E402
+
+_floats = st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True), st.just(-0.0))
+
+
+def _writer_bytes(schema: pa.Schema, batches: list[dict]) -> bytes:
+    """What pyarrow's own stream writer makes of the same columns (from_pydict, write_batch, close)."""
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, schema) as w:
+        for cols in batches:
+            w.write_batch(pa.RecordBatch.from_pydict(cols, schema=schema))
+    return sink.getvalue().to_pybytes()
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seq=st.integers(0, 2**40), pitch=_floats, yaw=_floats, temps=st.lists(_floats, max_size=4),
+       pressure=_floats, n=st.integers(0, 12), values=st.lists(_floats, min_size=12, max_size=12),
+       statuses=st.lists(st.integers(0, 2**31 - 1), min_size=12, max_size=12))
+def test_journal_segments_are_the_bytes_pyarrows_stream_writer_writes(tmp_path, seq, pitch, yaw, temps, pressure, n, values, statuses):
+    """Every segment — points, samples, env — byte for byte what ``pa.ipc.new_stream`` writes for the
+    same columns: nulls, NaN, ±inf, −0.0, empty and missing sensor lists, zero-row windows."""
+    start = _start(f"r{seq}")
+    d = Path(tempfile.mkdtemp(dir=tmp_path))
+    j = jr.RunJournal.create(d, start)
+    env = EnvReading(time=1.0, air_temp_c=[t if t is not None else float("nan") for t in temps],
+                     pressure_pa=pressure if pressure is not None else float("nan"), humidity_pct=None, wavelength_nm=None,
+                     material_temp_c=[20.0] if n % 2 else [])
+    p = msgspec.structs.replace(_point(seq % 1000), seq=seq, pitch_urad=pitch, yaw_urad=yaw, env=env)
+    win = [v if v is not None else float("nan") for v in values[:n]]
+    j.append_point(p)
+    j.append_samples(seq, 1, win, win, win, win, statuses[:n])
+    j.append_env(env, seq=None)
+    j.append_env(env, seq=seq)
+    j.append_point(p)
+    j.close()
+    rd = jr.run_dir(d, start.run_id)
+    schema = {kind: pa.ipc.open_stream(pa.BufferReader((rd / f"{kind}-0.arrows").read_bytes())).schema for kind in ("points", "samples", "env")}
+    pts = point_columns(start, [p])
+    smp = sample_columns([CaptureSamples(seq=seq, attempt=1, t=win, ch1_mm=win, ch2_mm=win, ch3_mm=win, status=statuses[:n])])
+    assert (rd / "points-0.arrows").read_bytes() == _writer_bytes(schema["points"], [pts, pts])
+    assert (rd / "samples-0.arrows").read_bytes() == _writer_bytes(schema["samples"], [smp])
+    assert (rd / "env-0.arrows").read_bytes() == _writer_bytes(schema["env"], [env_columns(start, [env], [None]), env_columns(start, [env], [seq])])
+
+
+def test_a_fresh_segment_is_a_readable_empty_stream_and_a_batch_is_one_write(tmp_path, monkeypatch):
+    """The schema is on disk when the journal is created (a reader of a run that has no point
+    yet sees its columns, not an unreadable file); a point reaches the OS in one write."""
+    j = jr.RunJournal.create(tmp_path, _start())
+    d = jr.run_dir(tmp_path, "r1")
+    batches, scan = jr.scan_segment(d / "points-0.arrows")
+    assert batches == [] and scan.size > 0 and not scan.torn and not scan.error
+    writes = []
+    f = j._points._file
+    real = f.write
+    monkeypatch.setattr(f, "write", lambda b: writes.append(len(b)) or real(b), raising=False)
+    j.append_point(_point(0))
+    assert len(writes) == 1
+    j.close()
+    assert jr.read_points(d) == [_point(0)]
+
+
+def test_a_column_the_stream_does_not_have_is_refused(tmp_path):
+    """As pyarrow's from_pydict refused it (KeyError): a row conversion must not fill it with nulls."""
+    j = jr.RunJournal.create(tmp_path, _start())
+    cols = point_columns(_start(), [_point(0)])
+    cols.pop("doc")
+    try:
+        j._points.write(cols)
+    except (ValueError, KeyError) as exc:
+        assert "doc" in str(exc)
+    else:  # a struct conversion would have written a null doc: a point the replay cannot decode
+        raise AssertionError("a batch without its doc column was written")
