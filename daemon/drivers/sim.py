@@ -16,7 +16,7 @@ import numpy as np
 
 from axiscal.bus.samples import SampleArrays, SampleRows
 from axiscal.controllers.grid import TableError, resample_equidistant
-from axiscal.daemon.clock import Clock
+from axiscal.daemon.clock import MIN_REAL_SLEEP_S, Clock
 from axiscal.daemon.sim.axis import SimAxis
 from axiscal.daemon.sim.errors import SimCommandError
 from axiscal.daemon.sim.interferometer import SimInterferometer
@@ -204,7 +204,8 @@ class SimMotionController(_Faultable):
 
     async def wait_in_position(self, timeout_s: float) -> AxisSnapshot:
         """Poll until in position; each poll asks only faults/enabled/in-position (``SimAxis.motion_poll``),
-        the full snapshot is read once, at the instant the axis is in position (issue 16)."""
+        the full snapshot is read once, at the instant the axis is in position (issue 16).
+        Polls whose answer is known are not made (:meth:`_quiet_sleep`)."""
         deadline = self.clock.now() + timeout_s
         while True:
             await self._gate()
@@ -217,7 +218,42 @@ class SimMotionController(_Faultable):
                 return await self.state()
             if self.clock.now() >= deadline:
                 raise DeviceTimeout(f"axis {self.name}: not in position within {timeout_s:g} s (at {self.axis.feedback_mm():.4f} mm)")
-            await self.clock.sleep(self._sleep_for(deadline))
+            await self.clock.sleep(self._quiet_sleep(deadline))
+
+    def _quiet_sleep(self, deadline: float) -> float:
+        """The sleep to the next poll whose answer is not known yet, on the poll grid of :meth:`_sleep_for`.
+
+        On a lockstep clock the polls before :meth:`SimAxis.quiet_until` (the profile runs, the
+        servo settles, no event is due, no scheduled drop or hang, before the deadline) answer
+        as this one did, and a wait shorter than the loop can honour only yields
+        (``daemon.clock.MIN_REAL_SLEEP_S``): such polls are skipped — their instants computed
+        with the same arithmetic, so the clock lands on the very poll instant (bit for bit)
+        the poll-by-poll loop reaches, and every run is what it was — and the task sleeps once
+        to the first poll at the horizon or one loop-honourable wait away. A seed move at
+        time scale 10 000 is two polls instead of ~30 loop iterations (issue 16 goal 1); at
+        time scale 1 every poll is a real 20 ms sleep and nothing is skipped. A command from
+        another task is seen at the next poll, as before (it can only come while this one sleeps).
+        """
+        dt = self._sleep_for(deadline)
+        clock = self.clock
+        if not getattr(clock, "lockstep", False):
+            return dt
+        now = clock.now()
+        horizon = min(self.axis.quiet_until(), self._drop_at, self._hang_at, deadline)
+        span = MIN_REAL_SLEEP_S * clock.scale  # the simulated time one loop-honourable wait covers
+        v = now + dt
+        if v >= horizon or v - now >= span:
+            return dt
+        cands = self.axis.change_times()
+        while True:  # the next poll instant exactly as _sleep_for + LockstepClock.sleep would reach it
+            future = [c - v for c in cands if c > v]
+            nxt = min(future) if future else math.inf
+            step = max(min(nxt if math.isfinite(nxt) else LOCKSTEP_POLL_S, LOCKSTEP_POLL_S, max(0.0, deadline - v)), 1e-6)
+            v = v + max(0.0, step)
+            if v >= horizon or v - now >= span:
+                break
+        out = v - now
+        return out if now + out == v else dt  # a sleep of v - now must land on v (exact unless now is tiny)
 
     async def state(self) -> AxisSnapshot:
         await self._gate()

@@ -553,13 +553,21 @@ async def bounded_call(coro, clock: Clock, command_timeout_s: float, clock_timeo
 
     ``clock_timeout_s`` (clock seconds, e.g. a long move) is turned into real seconds by the
     clock's time scale and added to ``command_timeout_s`` (real seconds).
+
+    The call runs in the caller's task under ``asyncio.timeout`` (Python 3.11,
+    https://docs.python.org/3/library/asyncio-task.html#asyncio.timeout), not in a task of
+    its own as ``wait_for`` runs it: no task, no extra loop iteration to start it and one
+    to hand back its result — a captured point makes five such calls (issue 16 goal 1).
+    A cancel of the caller reaches the call the same way; only the timeout's own cancel
+    becomes :class:`DeviceTimeout`.
     """
     scale = float(getattr(clock, "scale", 1.0))
     real = clock_timeout_s / scale if 0.0 < scale < float("inf") else 0.0
     limit = real + command_timeout_s
     try:
-        return await asyncio.wait_for(coro, limit)
-    except asyncio.TimeoutError:
+        async with asyncio.timeout(limit):
+            return await coro
+    except TimeoutError:
         raise DeviceTimeout(f"device did not answer within {limit:.3g} s (hung?)") from None
 
 

@@ -716,14 +716,34 @@ class SimAxis:
         """Simulated seconds until the status may next change (a poller's useful sleep)."""
         with self._lock:
             t = self._now()
-            s = self._segs[-1]
-            cands = [e.t for e in self._events]
-            if s.moving and t < s.t_end:
-                cands.append(s.t_end)
-            if t < s.t_settled:
-                cands.append(s.t_settled)
-            future = [c - t for c in cands if c > t]
+            future = [c - t for c in self.change_times() if c > t]
             return min(future) if future else math.inf
+
+    def change_times(self) -> list[float]:
+        """The instants :meth:`next_change_s` counts from (scheduled events, the profile's end,
+        settled), absolute; as long as no command comes, the same list at every later instant."""
+        s = self._segs[-1]
+        cands = [e.t for e in self._events]
+        if s.moving:
+            cands.append(s.t_end)
+        cands.append(s.t_settled)
+        return cands
+
+    def quiet_until(self) -> float:
+        """The first instant :meth:`motion_poll` may answer other than it does now, unless a command
+        comes first: the next scheduled event (a fault, a limit, the end of homing) or, while the
+        profile runs or the servo settles, ``t_settled``. Now, once settled (then ``status`` decides)."""
+        with self._lock:
+            t = self._now()
+            s = self._segs[-1]
+            first_event = min((e.t for e in self._events), default=math.inf)
+            if not s.enabled:
+                return t
+            if self._homing:
+                return first_event
+            if (s.moving and t < s.t_end) or t < s.t_settled:
+                return min(first_event, max(s.t_end if s.moving else -math.inf, s.t_settled))
+            return t
 
     def carriage(self, t=None) -> CarriageState:
         """Where the carriage's functional point really is (machine mm) and its pitch/yaw, at ``t``."""
