@@ -72,9 +72,19 @@ class SimEnvironment:
         def nz(stream: int, k: int, sigma: float) -> float:
             return sigma * noise.normal1(s, stream, sec * 16 + k)
 
-        air = [round(float(self.air_temp_c(t, i)[0]) + nz(noise.STREAM_ENV_AIR, i, m.sensor_noise_c), 4) for i in range(m.air_sensors)]
-        mat = [round(float(self.material_temp_c(t, i)[0]) + nz(noise.STREAM_ENV_MATERIAL, i, m.sensor_noise_c), 4) for i in range(m.material_sensors)]
-        p = float(self.pressure_pa(t)[0]) + nz(noise.STREAM_ENV_PRESSURE, 0, 0.5)
-        h = float(self.humidity_pct(t)[0]) + nz(noise.STREAM_ENV_HUMIDITY, 0, 0.1)
-        wl = float(self.wavelength_nm(t)[0])
+        # each slow term once per reading: the sensors of a kind share it, and the wavelength uses the
+        # air (sensor 0), pressure and humidity values of the same instant — the expressions of
+        # air_temp_c, material_temp_c, pressure_pa, humidity_pct and wavelength_nm with the same
+        # operands, so the same numbers (4 sinusoid pairs instead of 8 per reading; issue 16 goal 1)
+        tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        air_swing = m.air_temp_swing_c * self._slow(tt, 0, m.air_temp_period_s)
+        mat_swing = m.material_temp_swing_c * self._slow(tt - m.air_temp_period_s / 4, 0, m.air_temp_period_s)
+        pressure, humidity = self.pressure_pa(tt), self.humidity_pct(tt)
+        air = [round(float((m.air_temp_c + 0.004 * i + air_swing)[0]) + nz(noise.STREAM_ENV_AIR, i, m.sensor_noise_c), 4)
+               for i in range(m.air_sensors)]
+        mat = [round(float((m.material_temp_c + 0.003 * i + mat_swing)[0]) + nz(noise.STREAM_ENV_MATERIAL, i, m.sensor_noise_c), 4)
+               for i in range(m.material_sensors)]
+        p = float(pressure[0]) + nz(noise.STREAM_ENV_PRESSURE, 0, 0.5)
+        h = float(humidity[0]) + nz(noise.STREAM_ENV_HUMIDITY, 0, 0.1)
+        wl = float(air_wavelength_nm(m.vacuum_wavelength_nm, m.air_temp_c + 0.004 * 0 + air_swing, pressure, humidity)[0])
         return EnvReading(time=t, air_temp_c=air, pressure_pa=round(p, 1), humidity_pct=round(h, 2), wavelength_nm=round(wl, 6), material_temp_c=mat)
