@@ -763,6 +763,24 @@ class SimAxis:
             )
             return CarriageState(pos, m.pitch_urad(x, e.acc), m.yaw_urad(x))
 
+    def carriage1(self, t: float) -> tuple[float, float, float]:
+        """:meth:`carriage` at one instant, as floats (position mm, pitch µrad, yaw µrad): the same
+        operations on :meth:`_eval1`'s floats, the model's formulas called with them (numpy's
+        ufuncs on a float give the vector loop's values, bit for bit; tests/daemon/test_sim_read1.py)."""
+        with self._lock:
+            self._now()
+            _, _, acc, x, _, play, rep = self._eval1(float(t))
+            m = self.model
+            temp = self.environment.material_temp_c(t)
+            pos = (
+                x
+                + play
+                + rep
+                + float(m.geometric_error_mm(x, temp)[0])
+                + m.drift_um_per_hour * 1e-3 * (t - self._t_origin) / 3600.0
+            )
+            return pos, float(m.pitch_urad(x, acc)), float(m.yaw_urad(x))
+
     def machine_position(self, t=None) -> np.ndarray:
         """Encoder position in machine coordinates (no errors): the controller's own idea of the axis."""
         with self._lock:

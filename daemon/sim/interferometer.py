@@ -14,6 +14,7 @@ recomputed and two sessions with the same seed and the same commands agree exact
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -143,6 +144,10 @@ class SimInterferometer:
 
     def samples_k(self, k: np.ndarray) -> SampleBlock:
         k = np.asarray(k, dtype=np.int64)
+        if k.size == 1 and k.ndim == 1 and not self._spikes and not self._interruptions:
+            t1, c1, c2, c3 = self._sample1(int(k[0]))
+            return SampleBlock(k=k, t=np.array([t1]), ch1=np.array([c1]), ch2=np.array([c2]), ch3=np.array([c3]),
+                               status=np.full(1, SIGNAL_OK, dtype=np.int64))
         t = self.time_of(k)
         raw = np.stack(self._raw(t)) if k.size else np.empty((3, 0))
         # the three channels as rows of one array, their noise in one hash pass (the stream's
@@ -173,6 +178,23 @@ class SimInterferometer:
                     for ch in w.channels:
                         chans[ch - 1] = np.where(lost, chans[ch - 1] + jump, chans[ch - 1])
         return SampleBlock(k=k, t=t, ch1=chans[0], ch2=chans[1], ch3=chans[2], status=status)
+
+    def _sample1(self, k: int) -> tuple[float, float, float, float]:
+        """One sample (time, three channels) on floats: a capture's single reading (issue 16 goal 1:
+        numpy on one-element arrays cost ~80 µs a reading). The same operations in the same order
+        as the block path — :meth:`_raw`, :meth:`_zero_at`, ``noise.normals`` (``normal1`` is its
+        value bit for bit) — so the same numbers (tests/daemon/test_sim_read1.py)."""
+        t = float(np.float64(k) / self.sample_rate_hz)
+        pos, pitch_urad, yaw_urad = self.axis.carriage1(t)
+        pitch = pitch_urad * 1e-6
+        yaw = yaw_urad * 1e-6
+        line = pos + self.abbe_vertical_mm * pitch + self.abbe_horizontal_mm * yaw
+        raw = (line + self.pitch_baseline_mm * pitch, line, line + self.yaw_baseline_mm * yaw)
+        zero = self._zeros[bisect.bisect_right([z[0] for z in self._zeros], t) - 1][1]
+        sigma = self.noise_nm * 1e-6
+        n = k - self._k0
+        return (t,) + tuple(float(self.beam_sign * (raw[i] - zero[i])) + sigma * noise.normal1(self.seed, noise.STREAM_IFM[i], n)
+                            for i in range(3))
 
     def inputs_key(self) -> tuple:
         """Everything a sample depends on besides its index and the environment (a function of
