@@ -144,8 +144,9 @@ class DaemonProcess:
     pid for CPU times).
     """
 
-    def __init__(self, table: dict[str, Any], tmp: Path):
+    def __init__(self, table: dict[str, Any], tmp: Path, launcher: list[str] | None = None):
         self.table, self.tmp = table, tmp
+        self.launcher = launcher  # instead of the axiscal script (bench_peer_bluesky --counts: _daemon_counts.py)
 
     def __enter__(self) -> "DaemonProcess":
         import os
@@ -162,6 +163,7 @@ class DaemonProcess:
         path.write_text(tomli_w.dumps(self.table), encoding="utf-8")
         exe = Path(sys.executable).with_name("axiscal")
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
+        cmd = self.launcher or cmd
         self.proc = subprocess.Popen(cmd + ["daemon", "--config", str(path), "--log-level", "warning"],
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.keys = Keys()

@@ -26,6 +26,12 @@ physics at the time scale (the S-curve moves and servo settling / 10 000), print
 
     python benchmarks/bench_peer_bluesky.py               # 5 repeats each, ~1 minute
     python benchmarks/bench_peer_bluesky.py --repeats 9
+    python benchmarks/bench_peer_bluesky.py --counts      # what a point is made of (no peer, no times)
+
+``--counts`` runs the same plan on a daemon started through ``_daemon_counts.py`` and prints
+per captured point: fsyncs, event-loop iterations, worker-thread hops, Zenoh puts,
+MessagePack encodes, simulator calls and SQLite statements (the counters cost time, so
+this mode prints no ratio).
 
 Needs the optional ``bench`` extra (``pip install -e '.[bench]'``: bluesky, ophyd);
 without it the script says so and exits 0.
@@ -112,13 +118,66 @@ class Peer:
         return t1 - t0, c1 - c0, events
 
 
+# ---- what a point is made of ----------------------------------------------------------------------
+
+
+def counts(repeats: int) -> int:
+    """The plan ``repeats`` times on a counting daemon (``_daemon_counts.py``): calls per captured point."""
+    import signal
+
+    program = the_program()
+    n_points = sum(c for _, c in move_path(program))
+    with tempfile.TemporaryDirectory(prefix="axiscal-peer-counts-") as tmpd:
+        tmp = Path(tmpd)
+        out = tmp / "counts.json"
+        os.environ["AXISCAL_BENCH_COUNTS"] = str(out)
+        launcher = [sys.executable, str(Path(__file__).with_name("_daemon_counts.py"))]
+
+        def snapshot(d: DaemonProcess) -> dict:
+            out.unlink(missing_ok=True)
+            d.proc.send_signal(signal.SIGUSR1)
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline:
+                try:
+                    return json.loads(out.read_text(encoding="utf-8"))
+                except (OSError, ValueError):  # not there yet, or half written
+                    time.sleep(0.05)
+            raise SystemExit("the counting daemon did not write its counts")
+
+        with DaemonProcess(sim_config_table(tmp / "var", free_port(), TIME_SCALE), tmp, launcher=launcher) as d:
+            d.run(program)  # warm-up: homes the axis
+            before = snapshot(d)
+            for _ in range(repeats):
+                _, times, stop = d.run(program)
+                if stop.status != "ok" or len(times) != n_points:
+                    print(f"axiscal run ended {stop.status} with {len(times)} points: {stop.reason}")
+                    return 1
+            after = snapshot(d)
+    pts = repeats * n_points
+    print(f"Calls per captured point: the plan of bench_peer_bluesky ({n_points} points), {repeats} runs after a warm-up, "
+          f"daemon process (lockstep ×{TIME_SCALE:g}) with counters (benchmarks/_daemon_counts.py)")
+    print()
+    print("| per captured point | count | wall inside (ms) |")
+    print("|---|---:|---:|")
+    c0, c1, s0, s1 = before["counts"], after["counts"], before["seconds"], after["seconds"]
+    for key in sorted(c1, key=lambda k: -(c1[k] - c0.get(k, 0))):
+        n = c1[key] - c0.get(key, 0)
+        if n:
+            inside = (s1.get(key, 0.0) - s0.get(key, 0.0)) / pts * 1e3
+            print(f"| {key} | {n / pts:.2f} | {f'{inside:.3f}' if key in s1 else '–'} |")
+    return 0
+
+
 # ---- the table ----------------------------------------------------------------------------------
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="measured runs of each (after one warm-up run each)")
+    ap.add_argument("--counts", action="store_true", help="count the calls a captured point is made of (axiscal only)")
     a = ap.parse_args(argv)
+    if a.counts:
+        return counts(a.repeats)
     try:
         import bluesky  # noqa: F401
         import ophyd  # noqa: F401
