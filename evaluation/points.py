@@ -141,6 +141,18 @@ class Points:
         return cols
 
 
+def sorted_distinct(values: np.ndarray) -> np.ndarray:
+    """``np.unique(values)``, the same array, without importing ``numpy.ma``.
+
+    numpy's ``unique`` asks ``np.ma.is_masked`` before its hash table whenever it returns the
+    values alone — and that first use imports ``numpy.ma`` (9 ms CPU of a fresh ``analyze``,
+    issue 16). With ``return_counts`` it skips that question; for floats it sorts either way
+    (numpy 2.4 hashes integers and strings only), so the values are those of the sort. The
+    counts are dropped.
+    """
+    return np.unique(values, return_counts=True)[0]
+
+
 def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``np.unique(values, return_inverse=True)`` of finite floats without sorting every row.
 
@@ -153,7 +165,7 @@ def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[
     Otherwise, and when both 0.0 and −0.0 occur (np.unique keeps whichever sorts first), the
     sort itself. ``uniq``: ``np.unique(values)`` when the caller has it.
     """
-    uniq = np.unique(values) if uniq is None else uniq
+    uniq = sorted_distinct(values) if uniq is None else uniq
     m = uniq.size
     if m <= 1:  # one target (or none): every row has index 0
         return uniq, np.zeros(values.shape[0], dtype=np.intp)
@@ -598,7 +610,7 @@ def make_points(
 def _rounded_targets(raw: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """``np.round(raw, TARGET_DECIMALS)`` and, when the column was rounded already (a test's
     targets), the same array and its distinct values, without a rounded copy of every row."""
-    uniq = np.unique(raw)
+    uniq = sorted_distinct(raw)
     if np.isfinite(uniq).all() and np.array_equal(np.round(uniq, TARGET_DECIMALS), uniq):
         return raw, uniq  # every row is one of these, and rounding leaves each as it is (bit for bit: ±0 keep their sign)
     return np.round(raw, TARGET_DECIMALS), None

@@ -130,6 +130,10 @@ def tune_process() -> None:
     (issue 16, each measured on the 2-core machine under load; what the user set in the
     environment wins):
 
+    * OpenBLAS starts no thread pool (``OPENBLAS_NUM_THREADS=1``, read when numpy loads it:
+      OpenBLAS USAGE.md, "export OPENBLAS_NUM_THREADS=1"; OMP_NUM_THREADS, if set, is left to decide):
+      ``analyze`` makes no BLAS call, and starting the pool was a third of numpy's import
+      (0.097 → 0.069 s CPU, median of 15 fresh processes);
     * numpy asks for no transparent huge pages for its big arrays (``NUMPY_MADVISE_HUGEPAGE=0``,
       read at numpy's import: https://numpy.org/devdocs/reference/global_state.html): a few
       8 MB arrays gain nothing, and the kernel compacting memory to find huge pages cost up
@@ -151,6 +155,8 @@ def tune_process() -> None:
 
     if "numpy" not in sys.modules:
         os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+        if not any(k in os.environ for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")):
+            os.environ["OPENBLAS_NUM_THREADS"] = "1"
     if "pyarrow" not in sys.modules:
         os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
     if not any(k in os.environ for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")):
