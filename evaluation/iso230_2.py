@@ -119,6 +119,8 @@ def distinct_runs(run: np.ndarray) -> np.ndarray:
     span = int(run.max()) - r0 + 1
     if span > 4 * run.size + 1024:
         return np.unique(run)
+    if 0 <= r0 <= 1024:  # runs counted from 0 or 1: count them as they are, no shifted copy of every row
+        return np.flatnonzero(np.bincount(run))
     return np.flatnonzero(np.bincount(run - r0, minlength=span)) + r0
 
 

@@ -47,7 +47,7 @@ def reading_slope(target_mm: np.ndarray, actual_mm: np.ndarray,
         # the rows grouped by target: a stable sort of small integers is a radix sort; a median
         # does not depend on the order inside its group
         order = np.argsort(index.astype(np.int16 if uniq.size < 2**15 else np.int32), kind="stable")
-        med = row_medians(actual_mm[order].reshape(uniq.size, int(counts[0])))
+        med = row_medians(actual_mm[order].reshape(uniq.size, int(counts[0])), overwrite=True)
     else:
         med = group_medians(index, actual_mm, uniq.size)
     return float(median(np.diff(med) / np.diff(uniq)))
@@ -67,14 +67,21 @@ def group_medians(group: np.ndarray, values: np.ndarray, n_groups: int) -> np.nd
     return np.where(counts % 2 == 1, lo, (lo + hi) / 2.0)
 
 
-def row_medians(a: np.ndarray) -> np.ndarray:
+def row_medians(a: np.ndarray, *, overwrite: bool = False) -> np.ndarray:
     """``np.median(a, axis=1)`` of a NaN-free 2-D array, without ``np.median``'s import of
-    ``numpy.ma`` (for its NaN check): the middle value, or the mean of the two middle ones."""
+    ``numpy.ma`` (for its NaN check): the middle value, or the mean of the two middle ones.
+
+    ``overwrite``: ``a`` is the caller's scratch copy and may be reordered in place (as
+    ``np.median``'s ``overwrite_input``): ``np.partition`` is a copy, then this same in-place
+    partition, so the medians are the same numbers (issue 16: one million-row copy less).
+    """
     c = a.shape[1]
     k = c // 2
+    part = a if overwrite else a.copy()
     if c % 2:
-        return np.partition(a, k, axis=1)[:, k]
-    part = np.partition(a, [k - 1, k], axis=1)
+        part.partition(k, axis=1)
+        return part[:, k]
+    part.partition([k - 1, k], axis=1)
     return (part[:, k - 1] + part[:, k]) / 2.0
 
 

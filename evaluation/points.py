@@ -113,7 +113,10 @@ class Points:
 
     @property
     def actual_mm(self) -> np.ndarray:
-        return self.target_mm + self.deviation_um / 1000.0
+        """target + deviation / 1000, the same floats, in one new array instead of two."""
+        actual = self.deviation_um / 1000.0
+        actual += self.target_mm
+        return actual
 
     @property
     def directions(self) -> tuple[str, ...]:
@@ -184,7 +187,13 @@ def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[
             table[ub] = np.arange(m, dtype=np.intp)
             b = np.subtract(values, u0)
             b *= scale
-            return uniq, table[b.astype(np.intp)]
+            # one million-row array for the whole look-up (issue 16): the buckets cast in place
+            # (``astype(np.intp)``'s truncation; numpy assigns overlapping arrays as if copied),
+            # then their indices written over them (every bucket is in the table, so "clip"
+            # clips nothing; it only spares take() its buffered copy for out=)
+            bucket = b.view(np.intp)
+            np.copyto(bucket, b, casting="unsafe")
+            return uniq, np.take(table, bucket, out=bucket, mode="clip")
     uniq, inverse = np.unique(values, return_inverse=True)
     return uniq, inverse.reshape(-1)
 
@@ -505,18 +514,15 @@ def _coded_directions(col: _TextColumn, name: str, t: _RawTable | None) -> np.nd
     missing = col.codes < 0
     if missing.any():
         _bad_direction(None, int(np.argmax(missing)), name, t)
-    lut = np.empty(len(col.words), dtype=np.int8)
-    present = np.bincount(col.codes, minlength=len(col.words)) > 0  # a file's dictionary may hold unused words
-    bad: list[tuple[str, int]] = []
-    for k, word in enumerate(col.words):
-        w = word.strip().lower()
-        lut[k] = 1 if w in _UP_WORDS else 0 if w in _DOWN_WORDS else -1
-        if lut[k] < 0 and present[k]:
-            bad.append((word, k))
-    if bad:
-        word, k = min(bad)
-        _bad_direction(word, int(np.argmax(col.codes == k)), name, t)
-    return lut[col.codes] == 1
+    lut = np.array([1 if w in _UP_WORDS else 0 if w in _DOWN_WORDS else -1
+                    for w in (word.strip().lower() for word in col.words)], dtype=np.int8)
+    if (lut < 0).any():  # an unknown word: refused if a row uses it (a file's dictionary may hold unused words)
+        present = np.bincount(col.codes, minlength=len(col.words)) > 0
+        bad = [(word, k) for k, word in enumerate(col.words) if lut[k] < 0 and present[k]]
+        if bad:
+            word, k = min(bad)
+            _bad_direction(word, int(np.argmax(col.codes == k)), name, t)
+    return (lut == 1)[col.codes]  # one look-up per row straight into the flags (issue 16)
 
 
 def _bad_direction(word: Any, i: int, name: str, t: _RawTable | None) -> None:
