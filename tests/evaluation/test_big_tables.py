@@ -154,7 +154,11 @@ def test_the_medians_without_np_median_are_np_median_s():
     for _ in range(300):
         a = rng.normal(size=(int(rng.integers(1, 20)), int(rng.integers(1, 12))))
         a = np.round(a, 1) if rng.random() < 0.3 else a
+        kept = a.copy()
         assert np.array_equal(row_medians(a), np.median(a, axis=1))
+        assert np.array_equal(a, kept)  # the caller's array as it was
+        assert np.array_equal(row_medians(a.copy(), overwrite=True), np.median(a, axis=1))
+        assert np.array_equal(row_medians(a.T.copy().T, overwrite=True), np.median(a, axis=1))  # not C-ordered
         assert median(a.reshape(-1)) == float(np.median(a))
     assert np.isnan(median(np.array([1.0, np.nan, 2.0])))
 
