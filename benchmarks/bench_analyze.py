@@ -16,14 +16,20 @@ count, mean and standard deviation of the deviations, the ISO 230-2 figures A, E
 R, B from those columns — what any evaluation of the table must do at least, without
 the checks ``analyze`` makes (duplicates, plausibility, units) and without its outputs.
 Its figures are compared with ``analyze``'s (they must agree), so the bound computes
-the same thing. The seed's targets and runs come from the one seed definition
+the same thing. Before timing, the package's bytecode is brought up to date
+(``compileall``, as ``pip install`` does): in a checkout with ``PYTHONDONTWRITEBYTECODE``
+set or a stale ``__pycache__``, every run recompiled each edited module of ``analyze``'s
+path (up to 0.03 s CPU a run) — the interpreter's work, not the program's; the bound's
+polars ships compiled. The seed's targets and runs come from the one seed definition
 (``_common.seed_program``); the 1 M-row table spreads 1000 targets over the same span.
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
+import re
 import os
 import shutil
 import statistics
@@ -40,6 +46,15 @@ HERE = Path(__file__).resolve().parent
 CMD = [sys.executable, "-c", "from axiscal.clients.cli import main; main()", "analyze"]
 BOUND = [sys.executable, str(HERE / "_polars_bound.py")]
 FIGURES = ("A", "E", "M", "R", "B")
+
+
+def compile_package() -> None:
+    """The package's ``__pycache__`` up to date, as an installed package has it (not its tests,
+    benchmarks or virtual environment)."""
+    import importlib.util
+
+    root = Path(importlib.util.find_spec("axiscal.evaluation").origin).resolve().parents[1]  # the package (no __init__)
+    compileall.compile_dir(root, quiet=1, rx=re.compile(r"/(\.venv|\.git|tests|benchmarks|node_modules)/"))
 
 
 def seed_span() -> tuple[float, float, int, int]:
@@ -142,6 +157,7 @@ def main() -> None:
     work = args.keep or Path(tempfile.mkdtemp(prefix="axiscal-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     _, _, count, runs = seed_span()
+    compile_package()
     try:
         cases: list[tuple[str, Path, int, int, str, bool]] = []
         p = work / "points-seed.csv"
