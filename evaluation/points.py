@@ -238,7 +238,7 @@ def _read_small_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
     return _RawTable(cols, len(rows), source, _csv_where, dialect.decimal)
 
 
-def _read_big_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
+def _read_big_csv(path: Path, source: str, dialect: Dialect, header: Sequence[str]) -> _RawTable:
     """A big CSV file through pyarrow's multi-threaded reader (issue 16: numpy and pyarrow
     import in less time than polars, which was most of a million-row ``analyze``).
 
@@ -253,16 +253,27 @@ def _read_big_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
 
     parse = pacsv.ParseOptions(delimiter=dialect.separator)
 
-    def read(as_text: bool) -> Any:
+    def read(as_text: bool, types: dict[str, Any] | None = None) -> Any:
         names = pacsv.open_csv(path, parse_options=parse).schema.names if as_text else None  # the header
         convert = pacsv.ConvertOptions(
             decimal_point=dialect.decimal, null_values=[""], strings_can_be_null=True, auto_dict_encode=True,
-            column_types={n: pa.dictionary(pa.int32(), pa.string()) for n in names} if names else None)
+            column_types={n: pa.dictionary(pa.int32(), pa.string()) for n in names} if names else types,
+            include_columns=list(types) if types else None)
         return pacsv.read_csv(path, parse_options=parse, convert_options=convert)
 
+    types = _csv_types(header)
+    table = None
+    if types:
+        try:
+            table = read(as_text=False, types=types)
+        except (pa.ArrowInvalid, pa.ArrowKeyError):
+            table = None  # a cell that is not its column's type, or a header pyarrow reads otherwise: as before
+        if table is not None and not _typed_as_inferred(table, list(types)):
+            table = None
     try:
         try:
-            table = read(as_text=False)
+            if table is None:
+                table = read(as_text=False)
         except pa.ArrowInvalid as exc:
             if "CSV parse error" in str(exc) or "Empty CSV file" in str(exc):
                 raise
@@ -270,8 +281,57 @@ def _read_big_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
     except pa.ArrowInvalid as exc:
         raise InputError(f"not a readable CSV file ({str(exc).splitlines()[0]})", source=source) from None
     t = _from_table(table, source, _csv_where)
+    if len(t.columns) < len(header):  # read without the columns the evaluation ignores: listed by name (errors)
+        t.columns = {name: t.columns.get(name) for name in header}
     t.decimal = dialect.decimal
     return t
+
+
+def _csv_types(header: Sequence[str]) -> dict[str, Any]:
+    """The type of each column the evaluation reads, by its header name: text for the
+    direction, integers for the run, numbers for the rest (the columns of :data:`POINTS`).
+
+    Why (issue 16): with a type for every column it converts, pyarrow's reader frees each
+    block once converted; inferring a type it keeps every parsed block to convert again
+    should a later block need a wider type — 93 instead of 45 MB for a million rows, 11 000
+    page faults more (``ConvertOptions.column_types`` / ``include_columns``:
+    https://arrow.apache.org/docs/python/generated/pyarrow.csv.ConvertOptions.html).
+    """
+    import pyarrow as pa
+
+    types: dict[str, Any] = {}
+    for name in header:
+        key = name.strip().lower()
+        if key in _WANTED:
+            types[name] = (pa.dictionary(pa.int32(), pa.string()) if key == "direction"
+                           else pa.int64() if key == "run" else pa.float64())
+    return types
+
+
+def _typed_as_inferred(table: Any, names: list[str]) -> bool:
+    """Whether the typed read is what inference would have given, so that it can stand in for it.
+
+    A number column read as float64 holds what inference gives (int64, float64: the same
+    numbers once :func:`_to_float` makes them float64) — unless every cell of a required
+    column is empty (inference: a null column, refused as "empty"); a run column read as int64 is what
+    inference reads; a direction column as text is, unless inference would read numbers
+    (1/-1, 1.0) or a missing cell differently: accepted only when every word is one of the
+    direction words and none is missing. Anything else is read again, inferring, as before.
+    """
+    if table.column_names != names:
+        return False
+    for name, col in zip(names, table.columns):
+        if len(col) and col.null_count == len(col) and name.strip().lower() not in OPTIONAL_COLUMNS:
+            return False  # an empty optional column is NaN either way
+        if name.strip().lower() == "direction":
+            if col.null_count or col.num_chunks == 0:
+                return False
+            for chunk in col.chunks:
+                if any(str(w).strip().lower() not in _UP_WORDS | _DOWN_WORDS for w in chunk.dictionary.to_pylist()):
+                    return False
+                if any(str(w).strip().lstrip("+-").replace(".", "", 1).isdigit() for w in chunk.dictionary.to_pylist()):
+                    return False  # "1", "-1", "+1": inference reads them as numbers, parse_directions as ±1
+    return True
 
 
 @dataclass(frozen=True, slots=True)
@@ -383,9 +443,10 @@ def read_raw(path: str | os.PathLike[str], options: ReadOptions | None = None) -
         if not lines or not lines[0].strip():
             raise InputError("file is empty (no header line)", source=source)
         dialect = sniff(lines, bom=bom, separator=opts.separator, decimal=opts.decimal, source=source)
-        check_unique(header_fields(lines[0], dialect.separator), source)
+        header = header_fields(lines[0], dialect.separator)
+        check_unique(header, source)
         if size > BIG_CSV_BYTES:
-            t = _read_big_csv(path, source, dialect)
+            t = _read_big_csv(path, source, dialect, header)
         else:
             t = _read_small_csv(path, source, dialect)
     except UnicodeDecodeError:
