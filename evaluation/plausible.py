@@ -120,7 +120,8 @@ def check_points(pts: Points, *, max_deviation_um: float, where: Callable[[int],
                              f"(stuck axis) or '{col}' is not the axis reading", source=pts.source)
     if not max_deviation_um > 0:
         raise InputError(f"the deviation bound must be positive, got {max_deviation_um:g} µm")
-    over = np.abs(dev) > max_deviation_um
+    over = dev > max_deviation_um  # |dev| > bound of finite deviations, without an |dev| copy of every row
+    over |= dev < -max_deviation_um
     if over.any():
         i = int(np.argmax(over))
         hint = ""

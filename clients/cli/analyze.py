@@ -147,7 +147,11 @@ def tune_process() -> None:
       temporary was a fresh mapping to fault in and unmap again;
     * at exit the collector skips the objects alive then (``gc.freeze``, Python's gc docs):
       the interpreter's last full collection walked every object of numpy, polars and
-      pyarrow only to free memory the process is about to return anyway.
+      pyarrow only to free memory the process is about to return anyway;
+    * the cyclic collector is off (``gc.disable``): its ~60 young collections during the
+      imports cost 9–10 ms CPU (``gc.callbacks``, 1 M rows) and freed nothing — the
+      evaluation's data are numpy arrays, reference-counted; what cycles a run leaves are
+      returned with the process.
     """
     import atexit
     import gc
@@ -170,6 +174,7 @@ def tune_process() -> None:
             libc.mallopt(_M_TRIM_THRESHOLD, 1 << 30)
             libc.mallopt(_M_MMAP_THRESHOLD, 1 << 28)
     atexit.register(gc.freeze)
+    gc.disable()
 
 
 #: glibc's mallopt parameters (malloc.h)

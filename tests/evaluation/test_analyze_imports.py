@@ -29,7 +29,7 @@ try:
     main()
 except SystemExit as exc:
     assert not exc.code, exc.code
-facts = {'modules': sorted(sys.modules), 'openblas': os.environ.get('OPENBLAS_NUM_THREADS')}
+facts = {'modules': sorted(sys.modules), 'openblas': os.environ.get('OPENBLAS_NUM_THREADS'), 'gc': gc.isenabled()}
 import numpy
 facts['hugepage'] = numpy._core.multiarray._get_madvise_hugepage()
 if 'pyarrow' in sys.modules:
@@ -91,14 +91,14 @@ def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, al
 def test_the_process_settings_analyze_makes_unless_the_user_chose(tmp_path: Path):
     """Measured under load (clients/cli/analyze.py tune_process): no OpenBLAS thread pool, no
     huge pages for numpy's arrays, pyarrow on the C heap, glibc keeping freed big blocks, no
-    last full collection."""
+    cyclic collector, no last full collection."""
     path = Path(shutil.copy(EXAMPLES / "points-10x5.parquet", tmp_path / "p.parquet"))
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMPY_MADVISE_HUGEPAGE", "ARROW_DEFAULT_MEMORY_POOL", "MALLOC_MMAP_THRESHOLD_",
                          "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     facts = _facts(path, env)
     assert facts["hugepage"] is False and facts["arrow_pool"] == "system" and facts["frozen"] > 10_000
-    assert facts["openblas"] == "1"
+    assert facts["openblas"] == "1" and facts["gc"] is False
     if "new_mappings" in facts and sys.platform == "linux" and os.confstr("CS_GNU_LIBC_VERSION"):
         assert facts["new_mappings"] == 0  # from the heap, not a fresh mapping
     chosen = _facts(path, {**env, "NUMPY_MADVISE_HUGEPAGE": "1", "ARROW_DEFAULT_MEMORY_POOL": "mimalloc",
