@@ -393,19 +393,51 @@ def _read_parquet(path: Path, source: str) -> _RawTable:
     the file's dictionary pages, one file and no dataset machinery, on this thread: pyarrow's
     thread pool costs a short-lived process more CPU than it saves wall time on 2 cores
     (issue 16; ``ParquetFile.read(columns=, use_threads=)``, read_dictionary: pyarrow docs)."""
-    import pyarrow.parquet as pq
-
     try:
-        schema = pq.ParquetFile(path).schema_arrow
-        names = [f.name for f in schema]
-        wanted = [n for n in names if _wanted(n)]
-        text = [f.name for f in schema if f.name in wanted and _is_text(f.type)]
-        table = pq.ParquetFile(path, read_dictionary=text).read(columns=wanted, use_threads=False)
-    except Exception as exc:  # pyarrow raises several types for a corrupt file
-        raise InputError(f"not a readable Parquet file ({str(exc).splitlines()[0]})", source=source) from None
+        names, table = _parquet_columns(path)
+    except Exception:  # anything unexpected of the lean reader: pyarrow.parquet's own, and its reason for a bad file
+        import pyarrow.parquet as pq
+
+        try:
+            schema = pq.ParquetFile(path).schema_arrow
+            names = [f.name for f in schema]
+            wanted = [n for n in names if _wanted(n)]
+            text = [f.name for f in schema if f.name in wanted and _is_text(f.type)]
+            table = pq.ParquetFile(path, read_dictionary=text).read(columns=wanted, use_threads=False)
+        except Exception as exc:  # pyarrow raises several types for a corrupt file
+            raise InputError(f"not a readable Parquet file ({str(exc).splitlines()[0]})", source=source) from None
     t = _from_table(table, source, _row_where)
     t.columns = {name: t.columns.get(name) for name in names}  # the others by name only (errors list every column)
     return t
+
+
+def _parquet_columns(path: Path) -> tuple[list[str], Any]:
+    """(every column name, a table of the evaluated ones) read as ``_read_parquet`` reads them,
+    by ``pyarrow._parquet.ParquetReader`` — the reader ``pq.ParquetFile`` wraps — on the path
+    itself: ``pyarrow.parquet`` imports ``pyarrow.fs`` (ssl, the S3/GCS/Azure bindings) to
+    resolve a path, 13 ms of a 0.4 s ``analyze`` (issue 16). A private class: any error here
+    (another pyarrow, a nested column, a bad file) and the caller reads through
+    ``pq.ParquetFile`` as before (test: the same tables, the same refusals)."""
+    from pyarrow._parquet import ParquetReader
+
+    def reader(**kw: Any) -> Any:
+        r = ParquetReader()
+        r.open(str(path), pre_buffer=True, arrow_extensions_enabled=True, **kw)  # pq.ParquetFile's settings
+        return r
+
+    schema = reader().schema_arrow
+    names = [f.name for f in schema]
+    wanted = [f for f in schema if _wanted(f.name)]
+    if any(_is_nested(f.type) for f in wanted):
+        raise ValueError("a nested column: pq.ParquetFile maps its leaves")
+    r = reader(read_dictionary=[f.name for f in wanted if _is_text(f.type)])
+    return names, r.read_all(column_indices=[r.column_name_idx(f.name) for f in wanted], use_threads=False)
+
+
+def _is_nested(arrow_type: Any) -> bool:
+    import pyarrow as pa
+
+    return pa.types.is_nested(arrow_type)
 
 
 def _from_table(table: Any, source: str, where: Callable[[int], str]) -> _RawTable:

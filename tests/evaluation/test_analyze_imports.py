@@ -72,7 +72,7 @@ def _big_csv(path: Path) -> Path:
 
 @pytest.mark.parametrize("kind, also_never", [
     ("small csv", ("polars", "pyarrow")),
-    ("parquet", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas")),
+    ("parquet", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas", "pyarrow.parquet", "pyarrow.fs", "ssl")),
     ("big csv", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas")),
 ])
 def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, also_never: tuple[str, ...]):
