@@ -390,9 +390,12 @@ def _wanted(name: str) -> bool:
 
 def _read_parquet(path: Path, source: str) -> _RawTable:
     """Only the columns the evaluation reads (Parquet projection), text columns straight from
-    the file's dictionary pages, one file and no dataset machinery, on this thread: pyarrow's
-    thread pool costs a short-lived process more CPU than it saves wall time on 2 cores
-    (issue 16; ``ParquetFile.read(columns=, use_threads=)``, read_dictionary: pyarrow docs)."""
+    the file's dictionary pages, one file and no dataset machinery (issue 16;
+    ``ParquetFile.read(columns=, use_threads=)``, read_dictionary: pyarrow docs). The columns
+    are decoded on pyarrow's threads: on the quiet machine the read was the last part of
+    ``analyze`` a second core could take (wall 0.348 → 0.331 s, CPU +0.012 s, 1 M rows),
+    and with the C heap as its pool (``tune_process``) the threads no longer cost the
+    system time they cost on mimalloc's arenas."""
     try:
         names, table = _parquet_columns(path)
     except Exception:  # anything unexpected of the lean reader: pyarrow.parquet's own, and its reason for a bad file
@@ -431,7 +434,7 @@ def _parquet_columns(path: Path) -> tuple[list[str], Any]:
     if any(_is_nested(f.type) for f in wanted):
         raise ValueError("a nested column: pq.ParquetFile maps its leaves")
     r = reader(read_dictionary=[f.name for f in wanted if _is_text(f.type)])
-    return names, r.read_all(column_indices=[r.column_name_idx(f.name) for f in wanted], use_threads=False)
+    return names, r.read_all(column_indices=[r.column_name_idx(f.name) for f in wanted], use_threads=True)
 
 
 def _is_nested(arrow_type: Any) -> bool:

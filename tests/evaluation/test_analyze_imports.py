@@ -39,6 +39,11 @@ if os.path.exists('/proc/self/maps'):
     before = maps()
     big = numpy.ones(8 << 20)  # 64 MB: above glibc's largest dynamic mmap threshold (32 MB)
     facts['new_mappings'] = maps() - before
+    import threading
+    before = maps()
+    t = threading.Thread(target=lambda: numpy.ones(1 << 16).sum())  # a new thread: its own arena, or the one
+    t.start(); t.join()
+    facts['thread_mappings'] = maps() - before
 atexit._run_exitfuncs()
 facts['frozen'] = gc.get_freeze_count()
 sys.stderr.write(json.dumps(facts))
@@ -101,6 +106,7 @@ def test_the_process_settings_analyze_makes_unless_the_user_chose(tmp_path: Path
     assert facts["openblas"] == "1" and facts["gc"] is False
     if "new_mappings" in facts and sys.platform == "linux" and os.confstr("CS_GNU_LIBC_VERSION"):
         assert facts["new_mappings"] == 0  # from the heap, not a fresh mapping
+        assert facts["thread_mappings"] <= 2  # its stack and guard page, no arena of its own (M_ARENA_MAX; 4 before)
     chosen = _facts(path, {**env, "NUMPY_MADVISE_HUGEPAGE": "1", "ARROW_DEFAULT_MEMORY_POOL": "mimalloc",
                            "OPENBLAS_NUM_THREADS": "2"})
     assert chosen["hugepage"] is True and chosen["arrow_pool"] == "mimalloc" and chosen["openblas"] == "2"
