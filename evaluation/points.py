@@ -313,10 +313,11 @@ def _typed_as_inferred(table: Any, names: list[str]) -> bool:
 
     A number column read as float64 holds what inference gives (int64, float64: the same
     numbers once :func:`_to_float` makes them float64) — unless every cell of a required
-    column is empty (inference: a null column, refused as "empty"); a run column read as int64 is what
-    inference reads; a direction column as text is, unless inference would read numbers
-    (1/-1, 1.0) or a missing cell differently: accepted only when every word is one of the
-    direction words and none is missing. Anything else is read again, inferring, as before.
+    column is empty (inference: a null column, refused as "empty"); a run column read as
+    int64 is what inference reads; a direction column as text is, unless inference would
+    read numbers (1/-1, 1.0) or a missing cell differently: accepted only when every word is
+    a direction word, none a number and none missing. Anything else is read again,
+    inferring, as before.
     """
     if table.column_names != names:
         return False
