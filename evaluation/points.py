@@ -113,7 +113,10 @@ class Points:
 
     @property
     def actual_mm(self) -> np.ndarray:
-        return self.target_mm + self.deviation_um / 1000.0
+        """target + deviation / 1000, the same floats, in one new array instead of two."""
+        actual = self.deviation_um / 1000.0
+        actual += self.target_mm
+        return actual
 
     @property
     def directions(self) -> tuple[str, ...]:
@@ -141,6 +144,18 @@ class Points:
         return cols
 
 
+def sorted_distinct(values: np.ndarray) -> np.ndarray:
+    """``np.unique(values)``, the same array, without importing ``numpy.ma``.
+
+    numpy's ``unique`` asks ``np.ma.is_masked`` before its hash table whenever it returns the
+    values alone — and that first use imports ``numpy.ma`` (9 ms CPU of a fresh ``analyze``,
+    issue 16). With ``return_counts`` it skips that question; for floats it sorts either way
+    (numpy 2.4 hashes integers and strings only), so the values are those of the sort. The
+    counts are dropped.
+    """
+    return np.unique(values, return_counts=True)[0]
+
+
 def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``np.unique(values, return_inverse=True)`` of finite floats without sorting every row.
 
@@ -153,7 +168,7 @@ def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[
     Otherwise, and when both 0.0 and −0.0 occur (np.unique keeps whichever sorts first), the
     sort itself. ``uniq``: ``np.unique(values)`` when the caller has it.
     """
-    uniq = np.unique(values) if uniq is None else uniq
+    uniq = sorted_distinct(values) if uniq is None else uniq
     m = uniq.size
     if m <= 1:  # one target (or none): every row has index 0
         return uniq, np.zeros(values.shape[0], dtype=np.intp)
@@ -172,7 +187,13 @@ def distinct_index(values: np.ndarray, uniq: np.ndarray | None = None) -> tuple[
             table[ub] = np.arange(m, dtype=np.intp)
             b = np.subtract(values, u0)
             b *= scale
-            return uniq, table[b.astype(np.intp)]
+            # one million-row array for the whole look-up (issue 16): the buckets cast in place
+            # (``astype(np.intp)``'s truncation; numpy assigns overlapping arrays as if copied),
+            # then their indices written over them (every bucket is in the table, so "clip"
+            # clips nothing; it only spares take() its buffered copy for out=)
+            bucket = b.view(np.intp)
+            np.copyto(bucket, b, casting="unsafe")
+            return uniq, np.take(table, bucket, out=bucket, mode="clip")
     uniq, inverse = np.unique(values, return_inverse=True)
     return uniq, inverse.reshape(-1)
 
@@ -217,7 +238,7 @@ def _read_small_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
     return _RawTable(cols, len(rows), source, _csv_where, dialect.decimal)
 
 
-def _read_big_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
+def _read_big_csv(path: Path, source: str, dialect: Dialect, header: Sequence[str]) -> _RawTable:
     """A big CSV file through pyarrow's multi-threaded reader (issue 16: numpy and pyarrow
     import in less time than polars, which was most of a million-row ``analyze``).
 
@@ -232,16 +253,27 @@ def _read_big_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
 
     parse = pacsv.ParseOptions(delimiter=dialect.separator)
 
-    def read(as_text: bool) -> Any:
+    def read(as_text: bool, types: dict[str, Any] | None = None) -> Any:
         names = pacsv.open_csv(path, parse_options=parse).schema.names if as_text else None  # the header
         convert = pacsv.ConvertOptions(
             decimal_point=dialect.decimal, null_values=[""], strings_can_be_null=True, auto_dict_encode=True,
-            column_types={n: pa.dictionary(pa.int32(), pa.string()) for n in names} if names else None)
+            column_types={n: pa.dictionary(pa.int32(), pa.string()) for n in names} if names else types,
+            include_columns=list(types) if types else None)
         return pacsv.read_csv(path, parse_options=parse, convert_options=convert)
 
+    types = _csv_types(header)
+    table = None
+    if types:
+        try:
+            table = read(as_text=False, types=types)
+        except (pa.ArrowInvalid, pa.ArrowKeyError):
+            table = None  # a cell that is not its column's type, or a header pyarrow reads otherwise: as before
+        if table is not None and not _typed_as_inferred(table, list(types)):
+            table = None
     try:
         try:
-            table = read(as_text=False)
+            if table is None:
+                table = read(as_text=False)
         except pa.ArrowInvalid as exc:
             if "CSV parse error" in str(exc) or "Empty CSV file" in str(exc):
                 raise
@@ -249,8 +281,58 @@ def _read_big_csv(path: Path, source: str, dialect: Dialect) -> _RawTable:
     except pa.ArrowInvalid as exc:
         raise InputError(f"not a readable CSV file ({str(exc).splitlines()[0]})", source=source) from None
     t = _from_table(table, source, _csv_where)
+    if len(t.columns) < len(header):  # read without the columns the evaluation ignores: listed by name (errors)
+        t.columns = {name: t.columns.get(name) for name in header}
     t.decimal = dialect.decimal
     return t
+
+
+def _csv_types(header: Sequence[str]) -> dict[str, Any]:
+    """The type of each column the evaluation reads, by its header name: text for the
+    direction, integers for the run, numbers for the rest (the columns of :data:`POINTS`).
+
+    Why (issue 16): with a type for every column it converts, pyarrow's reader frees each
+    block once converted; inferring a type it keeps every parsed block to convert again
+    should a later block need a wider type — 93 instead of 45 MB for a million rows, 11 000
+    page faults more (``ConvertOptions.column_types`` / ``include_columns``:
+    https://arrow.apache.org/docs/python/generated/pyarrow.csv.ConvertOptions.html).
+    """
+    import pyarrow as pa
+
+    types: dict[str, Any] = {}
+    for name in header:
+        key = name.strip().lower()
+        if key in _WANTED:
+            types[name] = (pa.dictionary(pa.int32(), pa.string()) if key == "direction"
+                           else pa.int64() if key == "run" else pa.float64())
+    return types
+
+
+def _typed_as_inferred(table: Any, names: list[str]) -> bool:
+    """Whether the typed read is what inference would have given, so that it can stand in for it.
+
+    A number column read as float64 holds what inference gives (int64, float64: the same
+    numbers once :func:`_to_float` makes them float64) — unless every cell of a required
+    column is empty (inference: a null column, refused as "empty"); a run column read as
+    int64 is what inference reads; a direction column as text is, unless inference would
+    read numbers (1/-1, 1.0) or a missing cell differently: accepted only when every word is
+    a direction word, none a number and none missing. Anything else is read again,
+    inferring, as before.
+    """
+    if table.column_names != names:
+        return False
+    for name, col in zip(names, table.columns):
+        if len(col) and col.null_count == len(col) and name.strip().lower() not in OPTIONAL_COLUMNS:
+            return False  # an empty optional column is NaN either way
+        if name.strip().lower() == "direction":
+            if col.null_count or col.num_chunks == 0:
+                return False
+            for chunk in col.chunks:
+                if any(str(w).strip().lower() not in _UP_WORDS | _DOWN_WORDS for w in chunk.dictionary.to_pylist()):
+                    return False
+                if any(str(w).strip().lstrip("+-").replace(".", "", 1).isdigit() for w in chunk.dictionary.to_pylist()):
+                    return False  # "1", "-1", "+1": inference reads them as numbers, parse_directions as ±1
+    return True
 
 
 @dataclass(frozen=True, slots=True)
@@ -309,22 +391,57 @@ def _wanted(name: str) -> bool:
 
 def _read_parquet(path: Path, source: str) -> _RawTable:
     """Only the columns the evaluation reads (Parquet projection), text columns straight from
-    the file's dictionary pages, one file and no dataset machinery, on this thread: pyarrow's
-    thread pool costs a short-lived process more CPU than it saves wall time on 2 cores
-    (issue 16; ``ParquetFile.read(columns=, use_threads=)``, read_dictionary: pyarrow docs)."""
-    import pyarrow.parquet as pq
-
+    the file's dictionary pages, one file and no dataset machinery (issue 16;
+    ``ParquetFile.read(columns=, use_threads=)``, read_dictionary: pyarrow docs). The columns
+    are decoded on pyarrow's threads: on the quiet machine the read was the last part of
+    ``analyze`` a second core could take (wall 0.348 → 0.331 s, CPU +0.012 s, 1 M rows),
+    and with the C heap as its pool (``tune_process``) the threads no longer cost the
+    system time they cost on mimalloc's arenas."""
     try:
-        schema = pq.ParquetFile(path).schema_arrow
-        names = [f.name for f in schema]
-        wanted = [n for n in names if _wanted(n)]
-        text = [f.name for f in schema if f.name in wanted and _is_text(f.type)]
-        table = pq.ParquetFile(path, read_dictionary=text).read(columns=wanted, use_threads=False)
-    except Exception as exc:  # pyarrow raises several types for a corrupt file
-        raise InputError(f"not a readable Parquet file ({str(exc).splitlines()[0]})", source=source) from None
+        names, table = _parquet_columns(path)
+    except Exception:  # anything unexpected of the lean reader: pyarrow.parquet's own, and its reason for a bad file
+        import pyarrow.parquet as pq
+
+        try:
+            schema = pq.ParquetFile(path).schema_arrow
+            names = [f.name for f in schema]
+            wanted = [n for n in names if _wanted(n)]
+            text = [f.name for f in schema if f.name in wanted and _is_text(f.type)]
+            table = pq.ParquetFile(path, read_dictionary=text).read(columns=wanted, use_threads=False)
+        except Exception as exc:  # pyarrow raises several types for a corrupt file
+            raise InputError(f"not a readable Parquet file ({str(exc).splitlines()[0]})", source=source) from None
     t = _from_table(table, source, _row_where)
     t.columns = {name: t.columns.get(name) for name in names}  # the others by name only (errors list every column)
     return t
+
+
+def _parquet_columns(path: Path) -> tuple[list[str], Any]:
+    """(every column name, a table of the evaluated ones) read as ``_read_parquet`` reads them,
+    by ``pyarrow._parquet.ParquetReader`` — the reader ``pq.ParquetFile`` wraps — on the path
+    itself: ``pyarrow.parquet`` imports ``pyarrow.fs`` (ssl, the S3/GCS/Azure bindings) to
+    resolve a path, 13 ms of a 0.4 s ``analyze`` (issue 16). A private class: any error here
+    (another pyarrow, a nested column, a bad file) and the caller reads through
+    ``pq.ParquetFile`` as before (test: the same tables, the same refusals)."""
+    from pyarrow._parquet import ParquetReader
+
+    def reader(**kw: Any) -> Any:
+        r = ParquetReader()
+        r.open(str(path), pre_buffer=True, arrow_extensions_enabled=True, **kw)  # pq.ParquetFile's settings
+        return r
+
+    schema = reader().schema_arrow
+    names = [f.name for f in schema]
+    wanted = [f for f in schema if _wanted(f.name)]
+    if any(_is_nested(f.type) for f in wanted):
+        raise ValueError("a nested column: pq.ParquetFile maps its leaves")
+    r = reader(read_dictionary=[f.name for f in wanted if _is_text(f.type)])
+    return names, r.read_all(column_indices=[r.column_name_idx(f.name) for f in wanted], use_threads=True)
+
+
+def _is_nested(arrow_type: Any) -> bool:
+    import pyarrow as pa
+
+    return pa.types.is_nested(arrow_type)
 
 
 def _from_table(table: Any, source: str, where: Callable[[int], str]) -> _RawTable:
@@ -362,9 +479,10 @@ def read_raw(path: str | os.PathLike[str], options: ReadOptions | None = None) -
         if not lines or not lines[0].strip():
             raise InputError("file is empty (no header line)", source=source)
         dialect = sniff(lines, bom=bom, separator=opts.separator, decimal=opts.decimal, source=source)
-        check_unique(header_fields(lines[0], dialect.separator), source)
+        header = header_fields(lines[0], dialect.separator)
+        check_unique(header, source)
         if size > BIG_CSV_BYTES:
-            t = _read_big_csv(path, source, dialect)
+            t = _read_big_csv(path, source, dialect, header)
         else:
             t = _read_small_csv(path, source, dialect)
     except UnicodeDecodeError:
@@ -493,18 +611,15 @@ def _coded_directions(col: _TextColumn, name: str, t: _RawTable | None) -> np.nd
     missing = col.codes < 0
     if missing.any():
         _bad_direction(None, int(np.argmax(missing)), name, t)
-    lut = np.empty(len(col.words), dtype=np.int8)
-    present = np.bincount(col.codes, minlength=len(col.words)) > 0  # a file's dictionary may hold unused words
-    bad: list[tuple[str, int]] = []
-    for k, word in enumerate(col.words):
-        w = word.strip().lower()
-        lut[k] = 1 if w in _UP_WORDS else 0 if w in _DOWN_WORDS else -1
-        if lut[k] < 0 and present[k]:
-            bad.append((word, k))
-    if bad:
-        word, k = min(bad)
-        _bad_direction(word, int(np.argmax(col.codes == k)), name, t)
-    return lut[col.codes] == 1
+    lut = np.array([1 if w in _UP_WORDS else 0 if w in _DOWN_WORDS else -1
+                    for w in (word.strip().lower() for word in col.words)], dtype=np.int8)
+    if (lut < 0).any():  # an unknown word: refused if a row uses it (a file's dictionary may hold unused words)
+        present = np.bincount(col.codes, minlength=len(col.words)) > 0
+        bad = [(word, k) for k, word in enumerate(col.words) if lut[k] < 0 and present[k]]
+        if bad:
+            word, k = min(bad)
+            _bad_direction(word, int(np.argmax(col.codes == k)), name, t)
+    return (lut == 1)[col.codes]  # one look-up per row straight into the flags (issue 16)
 
 
 def _bad_direction(word: Any, i: int, name: str, t: _RawTable | None) -> None:
@@ -598,7 +713,7 @@ def make_points(
 def _rounded_targets(raw: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """``np.round(raw, TARGET_DECIMALS)`` and, when the column was rounded already (a test's
     targets), the same array and its distinct values, without a rounded copy of every row."""
-    uniq = np.unique(raw)
+    uniq = sorted_distinct(raw)
     if np.isfinite(uniq).all() and np.array_equal(np.round(uniq, TARGET_DECIMALS), uniq):
         return raw, uniq  # every row is one of these, and rounding leaves each as it is (bit for bit: ±0 keep their sign)
     return np.round(raw, TARGET_DECIMALS), None

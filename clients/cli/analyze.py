@@ -130,6 +130,10 @@ def tune_process() -> None:
     (issue 16, each measured on the 2-core machine under load; what the user set in the
     environment wins):
 
+    * OpenBLAS starts no thread pool (``OPENBLAS_NUM_THREADS=1``, read when numpy loads it:
+      OpenBLAS USAGE.md, "export OPENBLAS_NUM_THREADS=1"; OMP_NUM_THREADS, if set, is left to decide):
+      ``analyze`` makes no BLAS call, and starting the pool was a third of numpy's import
+      (0.097 → 0.069 s CPU, median of 15 fresh processes);
     * numpy asks for no transparent huge pages for its big arrays (``NUMPY_MADVISE_HUGEPAGE=0``,
       read at numpy's import: https://numpy.org/devdocs/reference/global_state.html): a few
       8 MB arrays gain nothing, and the kernel compacting memory to find huge pages cost up
@@ -140,10 +144,16 @@ def tune_process() -> None:
       the C heap 0.04–0.08 s in all;
     * glibc keeps freed big blocks for the next array instead of unmapping them
       (``mallopt`` M_MMAP_THRESHOLD / M_TRIM_THRESHOLD, mallopt(3)): every million-row
-      temporary was a fresh mapping to fault in and unmap again;
+      temporary was a fresh mapping to fault in and unmap again; and one arena for every
+      thread (M_ARENA_MAX 1): what pyarrow's reader threads free, numpy's arrays on the main
+      thread reuse (a big CSV: 44 900 → 39 500 page faults, CPU −0.012 s);
     * at exit the collector skips the objects alive then (``gc.freeze``, Python's gc docs):
       the interpreter's last full collection walked every object of numpy, polars and
-      pyarrow only to free memory the process is about to return anyway.
+      pyarrow only to free memory the process is about to return anyway;
+    * the cyclic collector is off (``gc.disable``): its ~60 young collections during the
+      imports cost 9–10 ms CPU (``gc.callbacks``, 1 M rows) and freed nothing — the
+      evaluation's data are numpy arrays, reference-counted; what cycles a run leaves are
+      returned with the process.
     """
     import atexit
     import gc
@@ -151,9 +161,11 @@ def tune_process() -> None:
 
     if "numpy" not in sys.modules:
         os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+        if not any(k in os.environ for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")):
+            os.environ["OPENBLAS_NUM_THREADS"] = "1"
     if "pyarrow" not in sys.modules:
         os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
-    if not any(k in os.environ for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")):
+    if not any(k in os.environ for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_ARENA_MAX")):
         try:
             import ctypes
 
@@ -163,11 +175,13 @@ def tune_process() -> None:
         else:
             libc.mallopt(_M_TRIM_THRESHOLD, 1 << 30)
             libc.mallopt(_M_MMAP_THRESHOLD, 1 << 28)
+            libc.mallopt(_M_ARENA_MAX, 1)
     atexit.register(gc.freeze)
+    gc.disable()
 
 
 #: glibc's mallopt parameters (malloc.h)
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _M_ARENA_MAX = -1, -3, -8
 
 
 def _read_options(separator: str | None, decimal: str | None, max_deviation: str | None, beam_sign: int,

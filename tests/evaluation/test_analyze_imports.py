@@ -15,7 +15,7 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 #: never on the analyze path of a points table (--json, no --out)
-NEVER = ("matplotlib", "zenoh", "weasyprint", "jinja2", "gtc", "asyncio",
+NEVER = ("numpy.ma", "matplotlib", "zenoh", "weasyprint", "jinja2", "gtc", "asyncio",
          "axiscal.bus", "axiscal.daemon", "axiscal.store", "axiscal.worker", "axiscal.artefacts", "axiscal.controllers",
          "axiscal.evaluation.legacy", "axiscal.evaluation.dwells", "axiscal.evaluation.conformity",
          "axiscal.evaluation.plots", "axiscal.evaluation.report", "axiscal.evaluation.uncertainty",
@@ -29,7 +29,7 @@ try:
     main()
 except SystemExit as exc:
     assert not exc.code, exc.code
-facts = {'modules': sorted(sys.modules)}
+facts = {'modules': sorted(sys.modules), 'openblas': os.environ.get('OPENBLAS_NUM_THREADS'), 'gc': gc.isenabled()}
 import numpy
 facts['hugepage'] = numpy._core.multiarray._get_madvise_hugepage()
 if 'pyarrow' in sys.modules:
@@ -39,6 +39,11 @@ if os.path.exists('/proc/self/maps'):
     before = maps()
     big = numpy.ones(8 << 20)  # 64 MB: above glibc's largest dynamic mmap threshold (32 MB)
     facts['new_mappings'] = maps() - before
+    import threading
+    before = maps()
+    t = threading.Thread(target=lambda: numpy.ones(1 << 16).sum())  # a new thread: its own arena, or the one
+    t.start(); t.join()
+    facts['thread_mappings'] = maps() - before
 atexit._run_exitfuncs()
 facts['frozen'] = gc.get_freeze_count()
 sys.stderr.write(json.dumps(facts))
@@ -72,7 +77,7 @@ def _big_csv(path: Path) -> Path:
 
 @pytest.mark.parametrize("kind, also_never", [
     ("small csv", ("polars", "pyarrow")),
-    ("parquet", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas")),
+    ("parquet", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas", "pyarrow.parquet", "pyarrow.fs", "ssl")),
     ("big csv", ("polars", "pyarrow.compute", "pyarrow.dataset", "pandas")),
 ])
 def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, also_never: tuple[str, ...]):
@@ -89,14 +94,19 @@ def test_analyze_imports_only_what_its_input_needs(tmp_path: Path, kind: str, al
 
 
 def test_the_process_settings_analyze_makes_unless_the_user_chose(tmp_path: Path):
-    """Measured under load (clients/cli/analyze.py _tune_process): no huge pages for numpy's
-    arrays, pyarrow on the C heap, glibc keeping freed big blocks, no last full collection."""
+    """Measured under load (clients/cli/analyze.py tune_process): no OpenBLAS thread pool, no
+    huge pages for numpy's arrays, pyarrow on the C heap, glibc keeping freed big blocks, no
+    cyclic collector, no last full collection."""
     path = Path(shutil.copy(EXAMPLES / "points-10x5.parquet", tmp_path / "p.parquet"))
     env = {k: v for k, v in os.environ.items()
-           if k not in ("NUMPY_MADVISE_HUGEPAGE", "ARROW_DEFAULT_MEMORY_POOL", "MALLOC_MMAP_THRESHOLD_")}
+           if k not in ("NUMPY_MADVISE_HUGEPAGE", "ARROW_DEFAULT_MEMORY_POOL", "MALLOC_MMAP_THRESHOLD_",
+                         "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     facts = _facts(path, env)
     assert facts["hugepage"] is False and facts["arrow_pool"] == "system" and facts["frozen"] > 10_000
+    assert facts["openblas"] == "1" and facts["gc"] is False
     if "new_mappings" in facts and sys.platform == "linux" and os.confstr("CS_GNU_LIBC_VERSION"):
         assert facts["new_mappings"] == 0  # from the heap, not a fresh mapping
-    chosen = _facts(path, {**env, "NUMPY_MADVISE_HUGEPAGE": "1", "ARROW_DEFAULT_MEMORY_POOL": "mimalloc"})
-    assert chosen["hugepage"] is True and chosen["arrow_pool"] == "mimalloc"
+        assert facts["thread_mappings"] <= 2  # its stack and guard page, no arena of its own (M_ARENA_MAX; 4 before)
+    chosen = _facts(path, {**env, "NUMPY_MADVISE_HUGEPAGE": "1", "ARROW_DEFAULT_MEMORY_POOL": "mimalloc",
+                           "OPENBLAS_NUM_THREADS": "2"})
+    assert chosen["hugepage"] is True and chosen["arrow_pool"] == "mimalloc" and chosen["openblas"] == "2"
