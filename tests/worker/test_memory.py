@@ -61,6 +61,30 @@ def test_the_certificate_stylesheet_leaves_nothing_behind_per_document(tmp_path)
     assert per_doc < 5 * 1024, f"glibc heap grew {per_doc:.0f} bytes per document"
 
 
+def test_list_markers_ask_for_no_font_features_either(tmp_path):
+    """The same WeasyPrint 70 leak from its own user-agent stylesheet (``html5_ua.css``:
+    ``::marker { font-variant-numeric: tabular-nums }``): one feature attribute and attribute
+    list per list item's marker, ~0.65 KiB each (the certificate's compensation-file list has
+    5 items: most of the ~3.9 KiB of glibc heap a certificate left behind). The certificate's
+    stylesheet sets markers back to ``normal``; DejaVu Sans has no ``tnum``, so the bullets and
+    the PDF bytes are the same. Measured with 20 items: 14.7 KiB per document before, 1.8–2.0 KiB after."""
+    try:
+        heap_in_use()
+    except (OSError, AttributeError):
+        pytest.skip("no glibc mallinfo2")
+    css = (TEMPLATES / CSS).read_text(encoding="utf-8")
+    items = "".join(f"<li><code>file-{i}.csv</code>: table {i}</li>" for i in range(16))
+    page = f"<html><head><style>{css}</style></head><body><ul class='note'>{items}</ul></body></html>"
+    for _ in range(2):
+        write_pdf(page, tmp_path, tmp_path / "warm.pdf")
+    before = heap_in_use()
+    n = 4
+    for _ in range(n):
+        write_pdf(page, tmp_path, tmp_path / "doc.pdf")
+    per_doc = (heap_in_use() - before) / n
+    assert per_doc < 5 * 1024, f"glibc heap grew {per_doc:.0f} bytes per document of 16 list items"
+
+
 
 async def test_the_warm_up_and_every_build_run_on_the_workers_one_build_thread(tmp_path):
     """Not on the event loop's thread pool (``asyncio.to_thread``): glibc gives each thread its
