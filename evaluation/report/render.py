@@ -109,9 +109,13 @@ _PDF_LOCK = threading.Lock()
 
 @lru_cache(maxsize=1)
 def font_config():
-    """The process's one :class:`weasyprint.text.fonts.FontConfiguration`."""
+    """The process's one :class:`weasyprint.text.fonts.FontConfiguration` (and WeasyPrint's
+    font names freed: :func:`.weasyleaks.free_font_names`)."""
     from weasyprint.text.fonts import FontConfiguration
 
+    from .weasyleaks import free_font_names
+
+    free_font_names()
     return FontConfiguration()
 
 
