@@ -19,7 +19,9 @@ process — warmed up as the worker is (``warm_up``) — builds that run's whole
   RSS over the builds after the first ``--warm-up`` — the builds in which caches fill, left
   out and said so — robust to the steps RSS makes when an arena is mapped or given back;
   the least-squares slope and the median/min/max of the slopes of ``--windows`` equal
-  consecutive windows (repeats within the run) are printed beside it.
+  consecutive windows (repeats within the run) are printed beside it, and where the
+  anonymous memory sits: glibc's mmapped chunks, the main heap's resident pages (against the
+  heap in use: free space a leaked chunk keeps in RAM), pymalloc's arenas and their use.
 
     python benchmarks/bench_certificate.py                      # 80 builds, ~1.5 min
     python benchmarks/bench_certificate.py --builds 500         # the goal's 500 certificates
@@ -34,6 +36,7 @@ import asyncio
 import ctypes
 import gc
 import os
+import re
 import statistics
 import sys
 import tempfile
@@ -80,6 +83,62 @@ def heap_in_use_mb() -> float:
         return libc.mallinfo2().uordblks / 2**20
     except (OSError, AttributeError):
         return float("nan")
+
+
+_MAPPING = re.compile(r"[0-9a-f]+-[0-9a-f]+ ")
+
+
+def glibc_parts_mb() -> tuple[float, float]:
+    """glibc's (mmapped chunks, main heap resident) in MB: ``mallinfo2().hblkhd`` and the resident
+    size of ``[heap]`` in ``/proc/self/smaps`` (the main arena, where this process builds).
+    Resident minus in use (:func:`heap_in_use_mb`) is free heap space still in RAM: a chunk a
+    build leaves behind pins the page it lands on after the trim, so a few hundred bytes of
+    leak per certificate grew RSS by ~10 pages each (benchmarks/NOTES.md, h16rss). NaN where
+    unavailable."""
+    nan = float("nan")
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallinfo2.restype = _MallInfo2
+        mapped = libc.mallinfo2().hblkhd / 2**20
+    except (OSError, AttributeError):
+        mapped = nan
+    resident, in_heap = nan, False
+    try:
+        with open("/proc/self/smaps", encoding="ascii", errors="replace") as f:
+            for line in f:
+                if _MAPPING.match(line):  # a mapping's first line; its fields follow
+                    in_heap = line.rstrip().endswith("[heap]")
+                elif in_heap and line.startswith("Rss:"):
+                    resident = float(line.split()[1]) / 1024
+                    break
+    except OSError:
+        pass
+    return mapped, resident
+
+
+def pymalloc_mb() -> tuple[float, float]:
+    """pymalloc's (arenas mapped, bytes in allocated blocks) in MB, parsed from
+    ``sys._debugmallocstats()`` (CPython's own report, written to the C stderr, caught here);
+    NaN where it is missing or says something else. Arenas are mmapped outside glibc's heap."""
+    nan = float("nan")
+    if not hasattr(sys, "_debugmallocstats"):
+        return nan, nan
+    sys.stderr.flush()
+    with tempfile.TemporaryFile() as out:
+        saved = os.dup(2)
+        try:
+            os.dup2(out.fileno(), 2)
+            sys._debugmallocstats()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        out.seek(0)
+        text = out.read().decode("ascii", "replace")
+    arenas = re.search(r"^(\d+) arenas \* (\d+) bytes/arena", text, re.M)
+    used = re.search(r"^# bytes in allocated blocks\s*=\s*([\d,]+)", text, re.M)
+    if not (arenas and used):
+        return nan, nan
+    return int(arenas[1]) * int(arenas[2]) / 2**20, int(used[1].replace(",", "")) / 2**20
 
 
 def rss_parts_mb() -> tuple[float, float]:
@@ -168,7 +227,7 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
     warm_up()
     pooled = plotpool.start(processes) if plotpool else False  # as `axiscal worker --plot-processes` does at its start
     proc = psutil.Process()
-    walls, cpus, rss, heap, parts, per_phase = [], [], [], [], [], []
+    walls, cpus, rss, heap, parts, split, per_phase = [], [], [], [], [], [], []
     for i in range(builds):
         spent.clear()
         t, c = time.perf_counter(), time.process_time()
@@ -184,6 +243,7 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
         rss.append(proc.memory_info().rss / 2**20)
         heap.append(heap_in_use_mb())
         parts.append(rss_parts_mb())
+        split.append(glibc_parts_mb() + pymalloc_mb())
     if pooled:
         plotpool.stop()
     nth = [float(i) for i in range(warm, builds)]  # the builds the memory slopes are over
@@ -212,6 +272,10 @@ def main(builds: int, warm: int, plots: str | None, processes: int, windows: int
     anon, files = [p[0] for p in parts[warm:]], [p[1] for p in parts[warm:]]
     print(f"RSS anonymous {anon[0]:.1f} -> {anon[-1]:.1f} MB, Theil-Sen {theil_sen(nth, anon):+.4f}; file-backed "
           f"{files[0]:.1f} -> {files[-1]:.1f} MB, Theil-Sen {theil_sen(nth, files):+.4f} MB per certificate")
+    names = ("glibc mmapped chunks", "main heap resident", "pymalloc arenas", "pymalloc in use")
+    cols = list(zip(*split[warm:]))
+    print("where the anonymous memory is, MB (Theil-Sen KiB per certificate): " + "; ".join(
+        f"{name} {col[0]:.2f} -> {col[-1]:.2f} ({theil_sen(nth, list(col)) * 1024:+.2f})" for name, col in zip(names, cols)))
     print(f"verdict: Theil-Sen RSS slope {per_cert:+.4f} MB per certificate (flat: <= {FLAT_MB} MB; it was +0.26)")
     return 0 if per_cert <= FLAT_MB else 1
 
