@@ -10,6 +10,7 @@ the manifest says why and the run is never retried.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Sequence
 
@@ -48,12 +49,20 @@ def build_run(d: Path, replay: PointReplay, samples: SampleReplay, *, plots: Seq
 
 
 def give_back_memory() -> None:
-    """Return the heap a build freed to the OS (glibc ``malloc_trim``): a long-running worker's
-    RSS then follows what it holds, not the high-water mark of the layout and plot buffers
-    (issue 16 goal 4). No-op where there is no glibc."""
+    """Return the memory a build freed to the OS (issue 16 goal 4): glibc's heap (``malloc_trim``)
+    and pyarrow's pool (``MemoryPool.release_unused``: the store's Arrow buffers live in its
+    mimalloc/jemalloc, outside glibc, which keeps freed segments — 5.6 MB given back after the
+    first build, ~0.1 MB after each later one). A long-running worker's RSS then follows what
+    it holds, not the high-water mark of the layout, plot and store buffers. pyarrow's docs warn
+    the release may be expensive: 0.03–0.13 ms measured here, once per artefact set
+    (benchmarks/NOTES.md). Each step is a no-op without its library (no glibc; pyarrow not
+    loaded — never imported for this)."""
     try:
         import ctypes
 
         ctypes.CDLL("libc.so.6").malloc_trim(0)
     except (OSError, AttributeError):
         pass
+    arrow = sys.modules.get("pyarrow")  # a build that read the store has it; never imported for this
+    if arrow is not None:
+        arrow.default_memory_pool().release_unused()

@@ -125,3 +125,20 @@ def test_the_worker_process_freezes_its_warm_heap_and_a_hosted_worker_does_not(t
         assert freeze_warm_heap() > 1000 and gc.get_freeze_count() > 1000
     finally:
         gc.unfreeze()
+
+
+def test_giving_memory_back_releases_pyarrows_pool_too(monkeypatch):
+    """After each build the worker trims glibc's heap and asks pyarrow's pool (mimalloc or
+    jemalloc, outside glibc) to return what it keeps: 5.6 MB after a first build, ~0.1 MB after
+    each later one (benchmarks/NOTES.md). Without pyarrow loaded nothing imports it."""
+    import sys
+    import types
+
+    released = []
+    pool = types.SimpleNamespace(release_unused=lambda: released.append(True))
+    monkeypatch.setitem(sys.modules, "pyarrow", types.SimpleNamespace(default_memory_pool=lambda: pool))
+    give_back_memory()
+    assert released == [True]
+    monkeypatch.delitem(sys.modules, "pyarrow")
+    give_back_memory()
+    assert "pyarrow" not in sys.modules and released == [True]
