@@ -36,8 +36,11 @@ WARM_UP = 10
 #: the other xdist worker), and ~19 KiB per PDF leaked by WeasyPrint for a `tabular-nums` in the
 #: stylesheet. One build thread and no font features (issue 16 goal 4): +1.8 MB over 20 artefact
 #: sets of a 30-job probe beside another soak (before: +4.8 MB, 15 MB higher throughout). The
-#: leak per document is pinned exactly by tests/worker/test_memory.py.
-RSS_BOUND_MB = {"daemon": 6.0, "worker": 6.0}
+#: leak per document is pinned exactly by tests/worker/test_memory.py. List markers without
+#: WeasyPrint's UA `tabular-nums`, its font names freed, pyarrow's pool released after each build
+#: (issue 16 goal 4, h16rss): −1.5 and −0.6 MB over the 40 sets after the warm-up (main: +2.1);
+#: 4 MB leaves room for one pymalloc/mimalloc arena step (+1–2.8 MB seen once in 480 builds).
+RSS_BOUND_MB = {"daemon": 6.0, "worker": 4.0}
 FD_BOUND = 5
 
 pytestmark = pytest.mark.slow
