@@ -93,7 +93,7 @@ def glibc_parts_mb() -> tuple[float, float]:
     size of ``[heap]`` in ``/proc/self/smaps`` (the main arena, where this process builds).
     Resident minus in use (:func:`heap_in_use_mb`) is free heap space still in RAM: a chunk a
     build leaves behind pins the page it lands on after the trim, so a few hundred bytes of
-    leak per certificate grew RSS by ~10 pages each (benchmarks/NOTES.md, h16rss). NaN where
+    leak per certificate grew RSS by ~9 pages each (benchmarks/NOTES.md, h16rss). NaN where
     unavailable."""
     nan = float("nan")
     try:

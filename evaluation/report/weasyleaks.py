@@ -7,7 +7,7 @@ the string, which Pango documents as "a new string that must be freed with g_fre
 (docs.gtk.org/Pango/method.FontDescription.to_string.html): 128 B per font, 3–4 fonts per
 certificate. Small, but every such chunk left in the heap after a build pins a page the
 build's freed memory would otherwise give back (``malloc_trim``): the worker's RSS grew
-~9 pages per certificate from ~10 leaked chunks (benchmarks/NOTES.md, 2026-12-15 h16rss).
+~9 pages per certificate from ~45 leaked chunks (benchmarks/NOTES.md, 2026-12-15 h16rss).
 
 Fixed here, not patched in WeasyPrint: that module alone sees Pango through a proxy whose
 ``pango_font_description_to_string`` hands the string over to ``ffi.gc`` with ``g_free`` as

@@ -38,30 +38,17 @@ def test_documents_share_one_font_configuration_and_memory_stays_flat(tmp_path):
     assert (tmp_path / "doc.pdf").read_bytes().startswith(b"%PDF-")
 
 
-def _heap_in_use() -> int:
-    """glibc's heap in use (``mallinfo2().uordblks``, bytes) after a trim."""
-    import ctypes
-
-    fields = ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")
-
-    class MallInfo2(ctypes.Structure):
-        _fields_ = [(f, ctypes.c_size_t) for f in fields]
-
-    libc = ctypes.CDLL("libc.so.6")
-    libc.mallinfo2.restype = MallInfo2
-    libc.malloc_trim(0)
-    return libc.mallinfo2().uordblks
-
-
 def test_weasyprints_font_names_are_freed_and_the_pdf_is_the_same(tmp_path):
     """WeasyPrint 70's ``pdf/fonts.py`` never ``g_free``s the font name Pango makes for it (128 B
     per font per document; each chunk left behind pins a page of the worker's heap). After the
     renderer's set-up that module's call returns a string freed with it — 2000 calls grew the
-    heap by ~256 KB before, by nothing now — and a document's bytes are the same either way."""
+    heap by ~290 KB before, by nothing now — and a document's bytes are the same either way."""
     import pytest
 
+    from tests.worker.test_memory import heap_in_use  # glibc's heap in use after a collection and a trim
+
     try:
-        _heap_in_use()
+        heap_in_use()
     except (OSError, AttributeError):
         pytest.skip("no glibc mallinfo2")
     from weasyprint.pdf import fonts
@@ -77,9 +64,9 @@ def test_weasyprints_font_names_are_freed_and_the_pdf_is_the_same(tmp_path):
     lib.pango_font_description_set_style(desc, lib.PANGO_STYLE_ITALIC)
     for _ in range(50):  # warm: the heap's small bins exist
         ffi.string(fonts.pango.pango_font_description_to_string(desc))
-    before = _heap_in_use()
+    before = heap_in_use()
     names = {ffi.string(fonts.pango.pango_font_description_to_string(desc)) for _ in range(2000)}
-    grown = _heap_in_use() - before
+    grown = heap_in_use() - before
     assert names == {b"DejaVu Sans Italic"}
     assert grown < 32 * 1024, f"the heap grew {grown} bytes over 2000 font names"
 
