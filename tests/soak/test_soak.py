@@ -38,7 +38,7 @@ WARM_UP = 10
 #: sets of a 30-job probe beside another soak (before: +4.8 MB, 15 MB higher throughout). The
 #: leak per document is pinned exactly by tests/worker/test_memory.py. List markers without
 #: WeasyPrint's UA `tabular-nums`, its font names freed, pyarrow's pool released after each build
-#: (issue 16 goal 4, h16rss): −1.5 and −0.6 MB over the 40 sets after the warm-up (main: +2.1);
+#: (issue 16 goal 4, h16rss): −1.5, −0.6 and −2.6 MB over the 40 sets after the warm-up (main: +2.1);
 #: 4 MB leaves room for one pymalloc/mimalloc arena step (+1–2.8 MB seen once in 480 builds).
 RSS_BOUND_MB = {"daemon": 6.0, "worker": 4.0}
 FD_BOUND = 5
