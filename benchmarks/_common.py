@@ -31,6 +31,21 @@ def seed_program(**changes: Any) -> TestProgram:
     return msgspec.structs.replace(load_job(SEED_JOB_FILE).job.program, **changes)
 
 
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system, every thread, also those that ended) another process has used so
+    far, to the nanosecond: its POSIX process CPU clock (clock_getcpuclockid(3); on Linux the clock
+    id is ``(~pid << 3) | 2``, MAKE_PROCESS_CPUCLOCK(pid, CPUCLOCK_SCHED) in the kernel's
+    posix-cpu-timers). psutil's ``cpu_times`` counts clock ticks (10 ms): over a 4 s window that
+    is 0.25 % of a core, a tenth of raw Zenoh's whole stream. Elsewhere psutil's ticks."""
+    try:
+        return time.clock_gettime(((~pid) << 3) | 2)
+    except (OSError, OverflowError, AttributeError):
+        import psutil
+
+        t = psutil.Process(pid).cpu_times()
+        return t.user + t.system
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

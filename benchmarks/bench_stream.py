@@ -21,7 +21,8 @@ the other, on a quiet machine, none adds load to another's latency.
   one definition) runs — runner, journal, events and the stream together.
 
 Measured per window (``--windows`` of ``--seconds`` each, after a warm-up): the
-process's CPU (psutil ``cpu_times``, user + system, % of one core) and, over all
+process's CPU (its POSIX CPU clock, ``_common.process_cpu_s``: user + system to the
+nanosecond, % of one core) and, over all
 windows, the latency = receive time − the time stamp of the batch's last sample (both
 wall clock). Samples lost: gaps in ``first_index`` (each batch starts where the
 previous ended) and, without a test, in ``seq`` (a capture's own reads draw numbers
@@ -67,10 +68,9 @@ import time
 from pathlib import Path
 
 import msgspec
-import psutil
 import tomli_w
 import zenoh
-from _common import free_port, seed_program, sim_config, sim_config_table
+from _common import free_port, process_cpu_s, seed_program, sim_config, sim_config_table
 
 from axiscal.clients.client import client_config
 from axiscal.schemas import Keys, SampleBatch
@@ -284,16 +284,16 @@ def measure(modes: list[str], windows: int, seconds: float) -> dict[str, dict]:
                 if r.mode == "job":
                     submit_seed_job(r.session)
             time.sleep(WARMUP_S)  # imports done, loops settled, the test under way
-            procs = [psutil.Process(r.proc.pid) for r in runs]
+            pids = [r.proc.pid for r in runs]
             for r in runs:
                 with r.counter.lock:
                     r.counter.counting = True
             for _ in range(windows):
-                c0, s0, t0 = [p.cpu_times() for p in procs], [r.physics_s() for r in runs], time.monotonic()
+                c0, s0, t0 = [process_cpu_s(p) for p in pids], [r.physics_s() for r in runs], time.monotonic()
                 time.sleep(seconds)
-                c1, s1, t1 = [p.cpu_times() for p in procs], [r.physics_s() for r in runs], time.monotonic()
+                c1, s1, t1 = [process_cpu_s(p) for p in pids], [r.physics_s() for r in runs], time.monotonic()
                 for r, a, b, x, y in zip(runs, c0, c1, s0, s1):
-                    r.cpu.append((b.user - a.user + b.system - a.system) / (t1 - t0) * 100.0)
+                    r.cpu.append((b - a) / (t1 - t0) * 100.0)
                     r.physics.append((y - x) / (t1 - t0) * 100.0)
             for r in runs:
                 with r.counter.lock:
