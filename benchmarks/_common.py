@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import socket
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +45,12 @@ def process_cpu_s(pid: int) -> float:
 
         t = psutil.Process(pid).cpu_times()
         return t.user + t.system
+
+
+def axiscal_cmd() -> list[str]:
+    """The installed ``axiscal`` command (or the module, where no script was installed)."""
+    exe = Path(sys.executable).with_name("axiscal")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
 
 
 def free_port() -> int:
@@ -176,9 +183,7 @@ class DaemonProcess:
 
         path = self.tmp / "cell.toml"
         path.write_text(tomli_w.dumps(self.table), encoding="utf-8")
-        exe = Path(sys.executable).with_name("axiscal")
-        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
-        cmd = self.launcher or cmd
+        cmd = self.launcher or axiscal_cmd()
         self.proc = subprocess.Popen(cmd + ["daemon", "--config", str(path), "--log-level", "warning"],
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.keys = Keys()

@@ -70,7 +70,7 @@ from pathlib import Path
 import msgspec
 import tomli_w
 import zenoh
-from _common import free_port, process_cpu_s, seed_program, sim_config, sim_config_table
+from _common import axiscal_cmd, free_port, process_cpu_s, seed_program, sim_config, sim_config_table
 
 from axiscal.clients.client import client_config
 from axiscal.schemas import Keys, SampleBatch
@@ -198,9 +198,7 @@ def start(mode: str, port: int, tmp: Path, total_s: float, physics_file: Path) -
         # "scaled": the stream must flow while the cell is idle (a lockstep cell pauses it)
         path = tmp / "cell.toml"
         path.write_text(tomli_w.dumps(sim_config_table(tmp / "var", port, 1.0, clock="scaled")), encoding="utf-8")
-        exe = Path(sys.executable).with_name("axiscal")
-        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
-        cmd += ["daemon", "--config", str(path), "--log-level", "warning"]
+        cmd = axiscal_cmd() + ["daemon", "--config", str(path), "--log-level", "warning"]
     else:
         cmd = [sys.executable, str(HERE), "--publisher", mode, "--port", str(port), "--seconds", str(total_s),
                "--physics-file", str(physics_file)]

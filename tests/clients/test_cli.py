@@ -327,3 +327,14 @@ def test_submit_wait_exits_the_same_with_and_without_json(cell_processes, tmp_pa
     assert info["state"] == "done" and info["run_id"].startswith("r")
     assert text.stdout.strip().startswith("r")
 
+
+
+def test_the_cli_runs_as_a_module_where_no_script_was_installed():
+    """``python -m axiscal.clients.cli`` is the fallback of every ``axiscal_cmd`` (tests and
+    benchmarks); it had no ``__main__`` and failed with "cannot be directly executed"."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "axiscal.clients.cli", "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "analyze" in out.stdout

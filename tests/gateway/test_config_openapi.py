@@ -4,14 +4,13 @@ refusals, and the OpenAPI document (valid 3.1, every route, the msgspec schemas)
 from __future__ import annotations
 
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 from axiscal.clients.gateway import ConfigError, GatewayConfig, check_listen, load_config, openapi, parse_config
 from axiscal.clients.gateway.routes import ROUTES
 from tests.support.gateway import EXAMPLES, Gateway, auth, free_port
 from tests.support.gateway import VIEWER
+from tests.support.net import axiscal_cmd
 from openapi_spec_validator import validate
 
 TOKENS = {"0123456789abcdef0123": "operator"}
@@ -84,9 +83,7 @@ def test_cli_serves_and_prints_a_session_token(tmp_path):
     import urllib.request
 
     port = free_port()
-    exe = Path(sys.executable).with_name("axiscal")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "axiscal.clients.cli"]
-    proc = subprocess.Popen(cmd + ["gateway", "--listen", f"127.0.0.1:{port}", "--connect", f"tcp/127.0.0.1:{free_port()}",
+    proc = subprocess.Popen(axiscal_cmd() + ["gateway", "--listen", f"127.0.0.1:{port}", "--connect", f"tcp/127.0.0.1:{free_port()}",
                                    "--log-level", "warning"], stderr=subprocess.PIPE, text=True)
     try:
         token = None
