@@ -39,23 +39,27 @@ def figures_page(rows: int = 25) -> str:
     return f"<html><head><style>{css}</style></head><body><table class='metrics'>{body}</table></body></html>"
 
 
+def heap_growth_per_pdf(page: str, tmp_path, *, warm: int, n: int) -> float:
+    """glibc heap in use gained per PDF of ``page`` after ``warm`` renders (the shared font
+    configuration and its caches filled); skips where glibc's mallinfo2 is missing."""
+    try:
+        heap_in_use()
+    except (OSError, AttributeError):
+        pytest.skip("no glibc mallinfo2")
+    for _ in range(warm):
+        write_pdf(page, tmp_path, tmp_path / "warm.pdf")
+    before = heap_in_use()
+    for _ in range(n):
+        write_pdf(page, tmp_path, tmp_path / "doc.pdf")
+    return (heap_in_use() - before) / n
+
+
 def test_the_certificate_stylesheet_leaves_nothing_behind_per_document(tmp_path):
     """WeasyPrint 70 leaks a Pango attribute and an attribute list for every text layout whose
     style asks for OpenType features (``font-variant-*``, ``font-feature-settings``: its
     ``Layout.setup`` makes a new ``pango_attr_font_features_new`` each time and never unrefs the
     list) — ~19 KiB per certificate from one ``tabular-nums``. The stylesheet asks for none."""
-    try:
-        heap_in_use()
-    except (OSError, AttributeError):
-        pytest.skip("no glibc mallinfo2")
-    page = figures_page()
-    for _ in range(3):  # warm: the shared font configuration and its caches filled
-        write_pdf(page, tmp_path, tmp_path / "warm.pdf")
-    before = heap_in_use()
-    n = 8
-    for _ in range(n):
-        write_pdf(page, tmp_path, tmp_path / "doc.pdf")
-    per_doc = (heap_in_use() - before) / n
+    per_doc = heap_growth_per_pdf(figures_page(), tmp_path, warm=3, n=8)
     # with tabular-nums: ~18 KiB per document of this page (25 figures); without: 1-2 KiB, of which
     # 128 bytes per font are WeasyPrint's (pdf/fonts.py never frees pango_font_description_to_string)
     assert per_doc < 5 * 1024, f"glibc heap grew {per_doc:.0f} bytes per document"
@@ -68,20 +72,10 @@ def test_list_markers_ask_for_no_font_features_either(tmp_path):
     5 items: most of the ~3.9 KiB of glibc heap a certificate left behind). The certificate's
     stylesheet sets markers back to ``normal``; DejaVu Sans has no ``tnum``, so the bullets and
     the PDF bytes are the same. Measured with 20 items: 14.7 KiB per document before, 1.8–2.0 KiB after."""
-    try:
-        heap_in_use()
-    except (OSError, AttributeError):
-        pytest.skip("no glibc mallinfo2")
     css = (TEMPLATES / CSS).read_text(encoding="utf-8")
     items = "".join(f"<li><code>file-{i}.csv</code>: table {i}</li>" for i in range(16))
     page = f"<html><head><style>{css}</style></head><body><ul class='note'>{items}</ul></body></html>"
-    for _ in range(2):
-        write_pdf(page, tmp_path, tmp_path / "warm.pdf")
-    before = heap_in_use()
-    n = 4
-    for _ in range(n):
-        write_pdf(page, tmp_path, tmp_path / "doc.pdf")
-    per_doc = (heap_in_use() - before) / n
+    per_doc = heap_growth_per_pdf(page, tmp_path, warm=2, n=4)
     assert per_doc < 5 * 1024, f"glibc heap grew {per_doc:.0f} bytes per document of 16 list items"
 
 
