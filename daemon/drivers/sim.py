@@ -97,6 +97,12 @@ class _Faultable:
             raise ConnectionLost(f"the simulated {self._name} is not connected (call connect first)")
 
 
+def _poll_step(next_change_s: float, cap_s: float, to_deadline_s: float) -> float:
+    """Simulated seconds to the next in-position poll: the next change, at most ``cap_s``, not
+    past the deadline, never 0 (one formula for the poll loop and the polls it skips)."""
+    return max(min(next_change_s if math.isfinite(next_change_s) else cap_s, cap_s, max(0.0, to_deadline_s)), 1e-6)
+
+
 class SimMotionController(_Faultable):
     """One simulated axis as a :class:`~axiscal.daemon.drivers.base.MotionController`."""
 
@@ -199,8 +205,7 @@ class SimMotionController(_Faultable):
         cap = LOCKSTEP_POLL_S if getattr(self.clock, "lockstep", False) else 0.02 * getattr(self.clock, "scale", 1.0)
         if not math.isfinite(cap):
             cap = 1.0
-        dt = min(nxt if math.isfinite(nxt) else cap, cap, max(0.0, deadline - now))
-        return max(dt, 1e-6)
+        return _poll_step(nxt, cap, deadline - now)
 
     async def wait_in_position(self, timeout_s: float) -> AxisSnapshot:
         """Poll until in position; each poll asks only faults/enabled/in-position (``SimAxis.motion_poll``),
@@ -248,8 +253,7 @@ class SimMotionController(_Faultable):
         while True:  # the next poll instant exactly as _sleep_for + LockstepClock.sleep would reach it
             future = [c - v for c in cands if c > v]
             nxt = min(future) if future else math.inf
-            step = max(min(nxt if math.isfinite(nxt) else LOCKSTEP_POLL_S, LOCKSTEP_POLL_S, max(0.0, deadline - v)), 1e-6)
-            v = v + max(0.0, step)
+            v = v + _poll_step(nxt, LOCKSTEP_POLL_S, deadline - v)
             if v >= horizon or v - now >= span:
                 break
         out = v - now
